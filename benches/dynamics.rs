@@ -1,0 +1,73 @@
+//! Per-call cost of the rigid-body algorithms on the shipped robots (2, 3 and 6 DoF).
+//!
+//! `cargo bench --bench dynamics`; the closing notes quote the medians.
+
+use std::hint::black_box;
+use std::path::Path;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use xpdcs_dynamics::nalgebra::DMatrix;
+use xpdcs_dynamics::{Gravity, PARAMETERS_PER_BODY, Robot};
+
+const ROBOTS: [(&str, &str); 3] = [
+    ("2dof_scara", "configs/robots/gmf_a500.urdf"),
+    ("3dof_planar", "configs/robots/planar3.urdf"),
+    ("6dof_puma560", "configs/robots/puma560.urdf"),
+];
+
+fn state(n: usize, phase: f64) -> Vec<f64> {
+    (0..n).map(|i| (phase + 0.37 * i as f64).sin()).collect()
+}
+
+fn dynamics(c: &mut Criterion) {
+    for (label, file) in ROBOTS {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
+        let robot = Robot::from_urdf_file(&path).unwrap_or_else(|e| panic!("{e}"));
+        let n = robot.dof();
+        let mut ws = robot.workspace();
+        let (q, qd, qdd) = (state(n, 0.1), state(n, 0.7), state(n, 1.3));
+        let mut tau = vec![0.0; n];
+        let mut m = DMatrix::zeros(n, n);
+        let mut y = DMatrix::zeros(n, PARAMETERS_PER_BODY * n);
+        let mut group = c.benchmark_group(label);
+        group.bench_function("rnea", |b| {
+            b.iter(|| {
+                robot.rnea(
+                    &mut ws,
+                    black_box(&q),
+                    black_box(&qd),
+                    black_box(&qdd),
+                    Gravity::On,
+                    &mut tau,
+                )
+            })
+        });
+        group.bench_function("crba", |b| {
+            b.iter(|| robot.mass_matrix(&mut ws, black_box(&q), &mut m))
+        });
+        group.bench_function("bias", |b| {
+            b.iter(|| robot.bias_torques(&mut ws, black_box(&q), black_box(&qd), &mut tau))
+        });
+        group.bench_function("regressor", |b| {
+            b.iter(|| {
+                robot.regressor(
+                    &mut ws,
+                    black_box(&q),
+                    black_box(&qd),
+                    black_box(&qdd),
+                    Gravity::On,
+                    &mut y,
+                )
+            })
+        });
+        group.finish();
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(50).warm_up_time(std::time::Duration::from_millis(500))
+        .measurement_time(std::time::Duration::from_secs(2));
+    targets = dynamics
+}
+criterion_main!(benches);

@@ -1,0 +1,40 @@
+//! `xpdcs`: an actor-network emulator of the Yale XP/DCS transputer robot controller (1990).
+
+mod commands;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Emulate the 1990 Yale XP/DCS transputer network that controlled a GMF A-500 SCARA arm:
+/// a control node and one actuator node per joint, joined as a topology file says, driving a
+/// rigid-body model of the arm at 800 Hz.
+#[derive(Debug, Parser)]
+#[command(name = "xpdcs", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Inspect a robot: its chain, and M(q), C(q,qd)qd, g(q), RNEA at a state.
+    ///
+    /// Validates the URDF (links, chain, inertias) and prints the dynamics at the state given
+    /// by --q/--qd/--qdd (zeros where omitted). Exits 2 on an invalid file or argument.
+    Model(commands::model::ModelArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Model(args) => commands::model::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err}");
+            ExitCode::from(err.exit_code())
+        }
+    }
+}

@@ -5,10 +5,10 @@
 //! regressor obtained by running the Newton-Euler body forces of ten unit inertias per body
 //! back up the chain.
 
-use nalgebra::{DMatrix, Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use crate::model::{JointKind, Robot};
-use crate::spatial::{Force, Inertia, Motion, Transform, axis_angle};
+use crate::spatial::{Force, Inertia, Motion, Transform};
 
 /// Whether an algorithm includes the gravity of [`Robot::gravity`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -85,13 +85,17 @@ impl Robot {
     /// Fill in the parent-to-child transforms at `q`.
     fn update_transforms(&self, ws: &mut Workspace, q: &[f64]) {
         for (i, joint) in self.joints.iter().enumerate() {
-            let r0 = &joint.origin_rotation;
             let p0 = &joint.origin.translation.vector;
             ws.transforms[i] = match joint.kind {
                 JointKind::Revolute | JointKind::Continuous => {
-                    Transform::from_pose(&(r0 * axis_angle(&joint.axis, q[i])), p0)
+                    let motion = joint.axis_kind.rotation(&joint.axis, q[i]);
+                    let rotation = joint.origin_rotation.map_or(motion, |r0| r0 * motion);
+                    Transform::from_pose(&rotation, p0)
                 }
-                JointKind::Prismatic => Transform::from_pose(r0, &(p0 + r0 * joint.axis * q[i])),
+                JointKind::Prismatic => {
+                    let r0 = joint.origin_rotation.unwrap_or_else(Matrix3::identity);
+                    Transform::from_pose(&r0, &(p0 + r0 * joint.axis * q[i]))
+                }
             };
         }
     }

@@ -28,6 +28,7 @@
 //! ```
 
 mod algorithms;
+pub mod cost;
 mod error;
 mod model;
 pub mod spatial;

@@ -35,6 +35,37 @@ impl JointKind {
     }
 }
 
+/// A joint axis, classified once so the rotation by q can skip the general Rodrigues formula.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum AxisKind {
+    X,
+    Y,
+    Z,
+    General,
+}
+
+impl AxisKind {
+    fn of(axis: &Vector3<f64>) -> Self {
+        match (axis.x, axis.y, axis.z) {
+            (1.0, 0.0, 0.0) => AxisKind::X,
+            (0.0, 1.0, 0.0) => AxisKind::Y,
+            (0.0, 0.0, 1.0) => AxisKind::Z,
+            _ => AxisKind::General,
+        }
+    }
+
+    /// Rotation by `angle` about the axis.
+    pub(crate) fn rotation(self, axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
+        let (s, c) = angle.sin_cos();
+        match self {
+            AxisKind::X => Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c),
+            AxisKind::Y => Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c),
+            AxisKind::Z => Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0),
+            AxisKind::General => crate::spatial::axis_angle_sin_cos(axis, s, c),
+        }
+    }
+}
+
 /// The URDF `<limit>` of a joint: position bounds (absent for continuous joints), effort and
 /// velocity bounds.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,8 +89,11 @@ pub struct Joint {
     pub axis: Vector3<f64>,
     /// Pose of the joint frame at q = 0 in the previous moving body's frame (or the base).
     pub origin: Isometry3<f64>,
-    /// Rotation part of `origin` as a matrix, kept to avoid converting on every call.
-    pub(crate) origin_rotation: Matrix3<f64>,
+    /// Rotation part of `origin` as a matrix, `None` when it is the identity (the common
+    /// case, which saves a 3x3 product per body per call).
+    pub(crate) origin_rotation: Option<Matrix3<f64>>,
+    /// The axis as the algorithms use it: a coordinate axis gets a closed-form rotation.
+    pub(crate) axis_kind: AxisKind,
     pub limits: Option<Limits>,
     /// Everything rigidly attached to the child link, about the child frame's origin.
     pub inertia: Inertia,
@@ -82,13 +116,15 @@ impl Joint {
         } else {
             Motion::new(Vector3::zeros(), axis)
         };
+        let rotation = *origin.rotation.to_rotation_matrix().matrix();
         Self {
             name,
             kind,
             parent_link: links.0,
             child_link: links.1,
             axis,
-            origin_rotation: *origin.rotation.to_rotation_matrix().matrix(),
+            axis_kind: AxisKind::of(&axis),
+            origin_rotation: (rotation != Matrix3::identity()).then_some(rotation),
             origin,
             limits,
             inertia,

@@ -245,6 +245,11 @@ pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
 /// Rotation by `angle` about the unit vector `axis` (Rodrigues).
 pub fn axis_angle(axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
     let (s, c) = angle.sin_cos();
+    axis_angle_sin_cos(axis, s, c)
+}
+
+/// Rodrigues with the sine and cosine of the angle already computed.
+pub fn axis_angle_sin_cos(axis: &Vector3<f64>, s: f64, c: f64) -> Matrix3<f64> {
     let k = skew(axis);
     Matrix3::identity() * c + axis * axis.transpose() * (1.0 - c) + k * s
 }

@@ -1,0 +1,631 @@
+//! The `[controller]` and `[reference]` sections of experiment configs (TOML), and their
+//! binding to a robot. Configs name joints, never chain indices or the paper's link numbers.
+//!
+//! ```toml
+//! [controller]
+//! law = "anlct"                                   # pd | nlct | anlct
+//! gains.shoulder = { kp = 2500.0, kd = 200.0 }
+//! gains.elbow = { kp = 500.0, kd = 30.0 }
+//! model = { mass_scale = 0.8 }                    # the controller's model of the arm
+//! adaptation = { gamma_m = 2.0, gamma_c = 2.0, epsilon = 5.0, initial = "zero" }
+//!
+//! [reference]
+//! kind = "paper-fig5"                             # paper-fig4 | paper-fig5 | joints
+//! omega = 8.0
+//! ```
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use toml::Spanned;
+use xpdcs_dynamics::Robot;
+use xpdcs_dynamics::nalgebra::{DMatrix, Vector3};
+
+use crate::laws::{Adaptation, Controller, Gains, InitialEstimate, LawKind};
+use crate::reference::{JointReference, PaperJoints, Quintic, Reference, Sine};
+
+/// A config defect: file, line and column where known, the key, what is wrong, the fix.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigError {
+    pub file: PathBuf,
+    /// 1-based line and column.
+    pub position: Option<(usize, usize)>,
+    pub key: String,
+    pub message: String,
+    pub hint: String,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file.display())?;
+        if let Some((line, column)) = self.position {
+            write!(f, ":{line}:{column}")?;
+        }
+        if !self.key.is_empty() {
+            write!(f, ": {}", self.key)?;
+        }
+        write!(f, ": {}", self.message)?;
+        if !self.hint.is_empty() {
+            write!(f, "\n  hint: {}", self.hint)?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// The text of a config file, to turn byte spans into lines and columns.
+#[derive(Debug, Clone, Copy)]
+pub struct Source<'a> {
+    pub path: &'a Path,
+    pub text: &'a str,
+}
+
+impl Source<'_> {
+    fn position(&self, offset: usize) -> (usize, usize) {
+        let before = &self.text[..offset.min(self.text.len())];
+        let line = before.matches('\n').count() + 1;
+        let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+        (line, column)
+    }
+
+    pub fn error(
+        &self,
+        span: Option<Range<usize>>,
+        key: impl Into<String>,
+        message: impl Into<String>,
+        hint: impl Into<String>,
+    ) -> ConfigError {
+        ConfigError {
+            file: self.path.to_path_buf(),
+            position: span.map(|s| self.position(s.start)),
+            key: key.into(),
+            message: message.into(),
+            hint: hint.into(),
+        }
+    }
+
+    /// Parse the whole file as `T`, turning toml's error into a located [`ConfigError`].
+    pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, ConfigError> {
+        toml::from_str(self.text).map_err(|e| {
+            let message = e.message().trim().to_string();
+            let hint = if message.contains("unknown field") {
+                "remove the key or correct its spelling; the expected keys are listed above"
+            } else if message.contains("invalid type") {
+                "give the value the type the message names (numbers are 1.0, strings are \"..\")"
+            } else if message.contains("unknown variant") {
+                "use one of the listed values"
+            } else {
+                "see the config examples in configs/"
+            };
+            self.error(e.span(), "", message, hint)
+        })
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LawName {
+    Pd,
+    Nlct,
+    Anlct,
+}
+
+impl From<LawName> for LawKind {
+    fn from(n: LawName) -> Self {
+        match n {
+            LawName::Pd => LawKind::Pd,
+            LawName::Nlct => LawKind::Nlct,
+            LawName::Anlct => LawKind::Anlct,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointGains {
+    pub kp: Spanned<f64>,
+    pub kd: Spanned<f64>,
+}
+
+/// The controller's model of the arm: the robot file with a chosen error.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    /// Multiplies every link's mass and inertia (0.8 = a 20 % underestimate).
+    #[serde(default = "one")]
+    pub mass_scale: Spanned<f64>,
+    /// A payload the model knows about, at `payload_xyz` in the last link's frame.
+    #[serde(default)]
+    pub payload_kg: f64,
+    #[serde(default)]
+    pub payload_xyz: [f64; 3],
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        ModelConfig {
+            mass_scale: one(),
+            payload_kg: 0.0,
+            payload_xyz: [0.0; 3],
+        }
+    }
+}
+
+fn one() -> Spanned<f64> {
+    Spanned::new(0..0, 1.0)
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum InitialName {
+    /// Estimates start at zero: the controller knows nothing of the inertias.
+    #[default]
+    Zero,
+    /// Estimates start at the true robot file, ignoring `[controller.model]`.
+    True,
+    /// Estimates start at the controller's model, with its chosen error.
+    Model,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum FormName {
+    /// Planar form where the robot is a planar chain, regressor form otherwise.
+    #[default]
+    Auto,
+    Planar,
+    Regressor,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdaptationConfig {
+    #[serde(default = "default_gamma")]
+    pub gamma_m: Spanned<f64>,
+    #[serde(default = "default_gamma")]
+    pub gamma_c: Spanned<f64>,
+    #[serde(default = "default_epsilon")]
+    pub epsilon: Spanned<f64>,
+    #[serde(default)]
+    pub initial: InitialName,
+    #[serde(default)]
+    pub form: FormName,
+}
+
+fn default_gamma() -> Spanned<f64> {
+    Spanned::new(0..0, 2.0)
+}
+
+fn default_epsilon() -> Spanned<f64> {
+    Spanned::new(0..0, 5.0)
+}
+
+impl Default for AdaptationConfig {
+    fn default() -> Self {
+        AdaptationConfig {
+            gamma_m: default_gamma(),
+            gamma_c: default_gamma(),
+            epsilon: default_epsilon(),
+            initial: InitialName::default(),
+            form: FormName::default(),
+        }
+    }
+}
+
+/// `[controller]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerConfig {
+    pub law: LawName,
+    /// Diagonal gains per joint name.
+    #[serde(default)]
+    pub gains: BTreeMap<String, JointGains>,
+    /// Full gain matrices instead, rows and columns in chain order.
+    pub kp_matrix: Option<Spanned<Vec<Vec<f64>>>>,
+    pub kd_matrix: Option<Spanned<Vec<Vec<f64>>>>,
+    #[serde(default)]
+    pub model: ModelConfig,
+    #[serde(default)]
+    pub adaptation: AdaptationConfig,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReferenceKind {
+    /// Eq. 9-10: the paper's link 0 holds 0, link 1 follows 1.0 sin(pi t).
+    PaperFig4,
+    /// Eq. 14-15 at `omega`.
+    PaperFig5,
+    /// One `[[reference.joint]]` per joint.
+    Joints,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SineConfig {
+    pub amplitude: f64,
+    pub omega: f64,
+    #[serde(default)]
+    pub phase: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuinticConfig {
+    pub from: f64,
+    pub to: f64,
+    pub start: f64,
+    pub duration: Spanned<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointReferenceConfig {
+    pub name: Spanned<String>,
+    #[serde(default)]
+    pub offset: f64,
+    #[serde(default)]
+    pub sines: Vec<SineConfig>,
+    pub quintic: Option<QuinticConfig>,
+}
+
+/// `[reference]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceConfig {
+    pub kind: ReferenceKind,
+    pub omega: Option<Spanned<f64>>,
+    /// The joint the paper calls link 0 (its geared elbow).
+    #[serde(default = "elbow")]
+    pub paper_link0: Spanned<String>,
+    /// The joint the paper calls link 1 (its direct-drive shoulder).
+    #[serde(default = "shoulder")]
+    pub paper_link1: Spanned<String>,
+    #[serde(default)]
+    pub joint: Vec<JointReferenceConfig>,
+}
+
+fn elbow() -> Spanned<String> {
+    Spanned::new(0..0, "elbow".into())
+}
+
+fn shoulder() -> Spanned<String> {
+    Spanned::new(0..0, "shoulder".into())
+}
+
+/// A file holding just the control sections: what `configs/` experiments share.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlConfig {
+    pub controller: ControllerConfig,
+    pub reference: ReferenceConfig,
+}
+
+fn span_of<T>(s: &Spanned<T>) -> Option<Range<usize>> {
+    let span = s.span();
+    (span.end > 0).then_some(span)
+}
+
+fn joint_list(robot: &Robot) -> String {
+    robot.joint_names().collect::<Vec<_>>().join(", ")
+}
+
+fn resolve_joint(
+    src: &Source,
+    robot: &Robot,
+    key: &str,
+    name: &Spanned<String>,
+) -> Result<usize, ConfigError> {
+    robot.joint_index(name.get_ref()).ok_or_else(|| {
+        src.error(
+            span_of(name),
+            key,
+            format!("robot '{}' has no joint '{}'", robot.name, name.get_ref()),
+            format!("name one of its joints: {}", joint_list(robot)),
+        )
+    })
+}
+
+fn positive(src: &Source, key: &str, value: &Spanned<f64>) -> Result<f64, ConfigError> {
+    let v = *value.get_ref();
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(src.error(
+            span_of(value),
+            key,
+            format!("must be positive, found {v}"),
+            "use a value > 0",
+        ))
+    }
+}
+
+impl ControllerConfig {
+    fn gains(&self, src: &Source, robot: &Robot) -> Result<Gains, ConfigError> {
+        let n = robot.dof();
+        match (&self.kp_matrix, &self.kd_matrix) {
+            (Some(kp), Some(kd)) => {
+                let matrix = |key: &str,
+                              m: &Spanned<Vec<Vec<f64>>>|
+                 -> Result<DMatrix<f64>, ConfigError> {
+                    let rows = m.get_ref();
+                    if rows.len() != n || rows.iter().any(|r| r.len() != n) {
+                        let shape: Vec<usize> = rows.iter().map(Vec::len).collect();
+                        return Err(src.error(
+                            span_of(m),
+                            key,
+                            format!("must be {n} rows of {n} (one per joint: {}), found rows of lengths {shape:?}", joint_list(robot)),
+                            "write one row per joint, in chain order",
+                        ));
+                    }
+                    let out = DMatrix::from_fn(n, n, |i, j| rows[i][j]);
+                    let eig = (&out + out.transpose()).scale(0.5).symmetric_eigenvalues();
+                    if eig.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+                        return Err(src.error(
+                            span_of(m),
+                            key,
+                            "must be positive definite",
+                            "use a symmetric matrix with positive eigenvalues",
+                        ));
+                    }
+                    Ok(out)
+                };
+                if !self.gains.is_empty() {
+                    return Err(src.error(
+                        span_of(kp),
+                        "controller.kp_matrix",
+                        "give either gains.<joint> or kp_matrix/kd_matrix, not both",
+                        "delete one of them",
+                    ));
+                }
+                Ok(Gains::full(
+                    matrix("controller.kp_matrix", kp)?,
+                    matrix("controller.kd_matrix", kd)?,
+                ))
+            }
+            (Some(m), None) | (None, Some(m)) => Err(src.error(
+                span_of(m),
+                "controller",
+                "kp_matrix and kd_matrix go together",
+                "give both, or per-joint gains.<joint> = { kp, kd }",
+            )),
+            (None, None) => {
+                let (mut kp, mut kd) = (vec![f64::NAN; n], vec![f64::NAN; n]);
+                for (name, g) in &self.gains {
+                    let key = format!("controller.gains.{name}");
+                    let i = robot.joint_index(name).ok_or_else(|| {
+                        src.error(
+                            span_of(&g.kp),
+                            &key,
+                            format!("robot '{}' has no joint '{name}'", robot.name),
+                            format!("gains are per joint name: {}", joint_list(robot)),
+                        )
+                    })?;
+                    kp[i] = positive(src, &format!("{key}.kp"), &g.kp)?;
+                    kd[i] = positive(src, &format!("{key}.kd"), &g.kd)?;
+                }
+                if let Some(i) = kp.iter().position(|v| v.is_nan()) {
+                    let name = &robot.joints[i].name;
+                    return Err(src.error(
+                        None,
+                        "controller.gains",
+                        format!("joint '{name}' has no gains"),
+                        format!("add gains.{name} = {{ kp = .., kd = .. }}"),
+                    ));
+                }
+                Ok(Gains::diagonal(&kp, &kd))
+            }
+        }
+    }
+
+    /// The controller's model: the robot with the configured error.
+    pub fn model(&self, src: &Source, robot: &Robot) -> Result<Robot, ConfigError> {
+        let scale = positive(src, "controller.model.mass_scale", &self.model.mass_scale)?;
+        let m = &self.model;
+        if !(m.payload_kg.is_finite() && m.payload_kg >= 0.0) {
+            return Err(src.error(
+                None,
+                "controller.model.payload_kg",
+                "must be >= 0",
+                "a mass in kg",
+            ));
+        }
+        let scaled = robot.with_scaled_inertia(scale);
+        Ok(if m.payload_kg > 0.0 {
+            scaled.with_payload(m.payload_kg, &Vector3::from(m.payload_xyz))
+        } else {
+            scaled
+        })
+    }
+
+    /// Bind to `robot`: resolve joint names, check every value, build the law.
+    pub fn build(&self, src: &Source, robot: &Robot) -> Result<Controller, ConfigError> {
+        let gains = self.gains(src, robot)?;
+        let model = self.model(src, robot)?;
+        Ok(match self.law {
+            LawName::Pd => Controller::pd(gains),
+            LawName::Nlct => Controller::nlct(model, gains),
+            LawName::Anlct => {
+                let a = &self.adaptation;
+                let adaptation = Adaptation {
+                    gamma_m: positive(src, "controller.adaptation.gamma_m", &a.gamma_m)?,
+                    gamma_c: positive(src, "controller.adaptation.gamma_c", &a.gamma_c)?,
+                    epsilon: positive(src, "controller.adaptation.epsilon", &a.epsilon)?,
+                    initial: match a.initial {
+                        InitialName::Zero => InitialEstimate::Zero,
+                        InitialName::True | InitialName::Model => InitialEstimate::Model,
+                    },
+                };
+                let estimate_model = if a.initial == InitialName::True {
+                    robot.clone()
+                } else {
+                    model
+                };
+                let planar =
+                    || Controller::anlct_planar(&estimate_model, gains.clone(), adaptation);
+                match a.form {
+                    FormName::Planar => planar().map_err(|e| {
+                        src.error(
+                            None,
+                            "controller.adaptation.form",
+                            e.to_string(),
+                            "use form = \"regressor\" (or \"auto\") for this robot",
+                        )
+                    })?,
+                    FormName::Regressor => Controller::anlct_regressor(
+                        estimate_model.clone(),
+                        gains.clone(),
+                        adaptation,
+                    ),
+                    FormName::Auto => planar().unwrap_or_else(|_| {
+                        Controller::anlct_regressor(
+                            estimate_model.clone(),
+                            gains.clone(),
+                            adaptation,
+                        )
+                    }),
+                }
+            }
+        })
+    }
+}
+
+impl ReferenceConfig {
+    pub fn build(&self, src: &Source, robot: &Robot) -> Result<Reference, ConfigError> {
+        let n = robot.dof();
+        let paper = || -> Result<PaperJoints, ConfigError> {
+            let link0 = resolve_joint(src, robot, "reference.paper_link0", &self.paper_link0)?;
+            let link1 = resolve_joint(src, robot, "reference.paper_link1", &self.paper_link1)?;
+            if link0 == link1 {
+                return Err(src.error(
+                    span_of(&self.paper_link1),
+                    "reference.paper_link1",
+                    "names the same joint as paper_link0",
+                    "the paper's links 0 and 1 are two joints",
+                ));
+            }
+            Ok(PaperJoints { link0, link1 })
+        };
+        let no_joints = |kind: &str| -> Result<(), ConfigError> {
+            match self.joint.first() {
+                Some(j) => Err(src.error(
+                    span_of(&j.name),
+                    "reference.joint",
+                    format!("kind = \"{kind}\" takes no [[reference.joint]]"),
+                    "use kind = \"joints\" for per-joint references",
+                )),
+                None => Ok(()),
+            }
+        };
+        match self.kind {
+            ReferenceKind::PaperFig4 => {
+                no_joints("paper-fig4")?;
+                if let Some(o) = &self.omega {
+                    return Err(src.error(
+                        span_of(o),
+                        "reference.omega",
+                        "figure 4's reference has no omega",
+                        "remove omega, or use kind = \"paper-fig5\"",
+                    ));
+                }
+                Ok(Reference::paper_fig4(n, paper()?))
+            }
+            ReferenceKind::PaperFig5 => {
+                no_joints("paper-fig5")?;
+                let omega = self.omega.as_ref().ok_or_else(|| {
+                    src.error(
+                        None,
+                        "reference.omega",
+                        "kind = \"paper-fig5\" needs omega",
+                        "the paper uses omega = 2, 4, 6 and 8 rad/s",
+                    )
+                })?;
+                let omega = positive(src, "reference.omega", omega)?;
+                Ok(Reference::paper_fig5(n, paper()?, omega))
+            }
+            ReferenceKind::Joints => {
+                let mut joints: Vec<Option<JointReference>> = vec![None; n];
+                for j in &self.joint {
+                    let i = resolve_joint(src, robot, "reference.joint.name", &j.name)?;
+                    if joints[i].is_some() {
+                        return Err(src.error(
+                            span_of(&j.name),
+                            "reference.joint.name",
+                            format!("joint '{}' has two references", j.name.get_ref()),
+                            "give each joint one [[reference.joint]]",
+                        ));
+                    }
+                    joints[i] = Some(match (&j.quintic, j.sines.is_empty()) {
+                        (Some(_), false) => {
+                            return Err(src.error(
+                                span_of(&j.name),
+                                "reference.joint",
+                                "give sines or quintic, not both",
+                                "split the motion into two experiments",
+                            ));
+                        }
+                        (Some(m), true) => JointReference::Quintic(Quintic {
+                            from: m.from,
+                            to: m.to,
+                            start: m.start,
+                            duration: positive(
+                                src,
+                                "reference.joint.quintic.duration",
+                                &m.duration,
+                            )?,
+                        }),
+                        (None, _) => JointReference::Sines {
+                            offset: j.offset,
+                            terms: j
+                                .sines
+                                .iter()
+                                .map(|s| Sine {
+                                    amplitude: s.amplitude,
+                                    omega: s.omega,
+                                    phase: s.phase,
+                                })
+                                .collect(),
+                        },
+                    });
+                }
+                // A joint without a reference holds zero.
+                Ok(Reference {
+                    joints: joints
+                        .into_iter()
+                        .map(|j| j.unwrap_or(JointReference::constant(0.0)))
+                        .collect(),
+                })
+            }
+        }
+    }
+}
+
+/// A control config file bound to a robot.
+#[derive(Debug, Clone)]
+pub struct ControlSetup {
+    pub controller: Controller,
+    pub reference: Reference,
+}
+
+impl ControlConfig {
+    /// Read `path` and bind it to `robot`.
+    pub fn load(path: &Path, robot: &Robot) -> Result<ControlSetup, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            file: path.to_path_buf(),
+            position: None,
+            key: String::new(),
+            message: format!("cannot read the file: {e}"),
+            hint: "check the path; experiment configs ship in configs/".into(),
+        })?;
+        let src = Source { path, text: &text };
+        let cfg: ControlConfig = src.parse()?;
+        Ok(ControlSetup {
+            controller: cfg.controller.build(&src, robot)?,
+            reference: cfg.reference.build(&src, robot)?,
+        })
+    }
+}

@@ -23,12 +23,19 @@ enum Command {
     /// Validates the URDF (links, chain, inertias) and prints the dynamics at the state given
     /// by --q/--qd/--qdd (zeros where omitted). Exits 2 on an invalid file or argument.
     Model(commands::model::ModelArgs),
+    /// Validate a topology file; print its nodes, links, routes and one-cycle timing budget.
+    ///
+    /// The budget comes from the model of DESIGN.md: T800 links (11-bit data packet plus a
+    /// 2-bit acknowledge per byte), store-and-forward routing, the processors' message costs
+    /// and the control law's operation count. Exits 2 on an invalid file.
+    Check(commands::check::CheckArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Model(args) => commands::model::run(&args),
+        Command::Check(args) => commands::check::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

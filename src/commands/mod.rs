@@ -1,5 +1,6 @@
 //! One module per subcommand; each returns a [`CliError`] that knows its exit code.
 
+pub mod check;
 pub mod model;
 
 use std::fmt;

@@ -15,96 +15,16 @@
 //! ```
 
 use std::collections::BTreeMap;
-use std::fmt;
-use std::ops::Range;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::Deserialize;
-use toml::Spanned;
 use xpdcs_dynamics::Robot;
 use xpdcs_dynamics::nalgebra::{DMatrix, Vector3};
+pub use xpdcs_toml::{ConfigError, Source};
+use xpdcs_toml::{Spanned, span_of, unspanned};
 
 use crate::laws::{Adaptation, Controller, Gains, InitialEstimate, LawKind};
 use crate::reference::{JointReference, PaperJoints, Quintic, Reference, Sine};
-
-/// A config defect: file, line and column where known, the key, what is wrong, the fix.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ConfigError {
-    pub file: PathBuf,
-    /// 1-based line and column.
-    pub position: Option<(usize, usize)>,
-    pub key: String,
-    pub message: String,
-    pub hint: String,
-}
-
-impl fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}", self.file.display())?;
-        if let Some((line, column)) = self.position {
-            write!(f, ":{line}:{column}")?;
-        }
-        if !self.key.is_empty() {
-            write!(f, ": {}", self.key)?;
-        }
-        write!(f, ": {}", self.message)?;
-        if !self.hint.is_empty() {
-            write!(f, "\n  hint: {}", self.hint)?;
-        }
-        Ok(())
-    }
-}
-
-impl std::error::Error for ConfigError {}
-
-/// The text of a config file, to turn byte spans into lines and columns.
-#[derive(Debug, Clone, Copy)]
-pub struct Source<'a> {
-    pub path: &'a Path,
-    pub text: &'a str,
-}
-
-impl Source<'_> {
-    fn position(&self, offset: usize) -> (usize, usize) {
-        let before = &self.text[..offset.min(self.text.len())];
-        let line = before.matches('\n').count() + 1;
-        let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
-        (line, column)
-    }
-
-    pub fn error(
-        &self,
-        span: Option<Range<usize>>,
-        key: impl Into<String>,
-        message: impl Into<String>,
-        hint: impl Into<String>,
-    ) -> ConfigError {
-        ConfigError {
-            file: self.path.to_path_buf(),
-            position: span.map(|s| self.position(s.start)),
-            key: key.into(),
-            message: message.into(),
-            hint: hint.into(),
-        }
-    }
-
-    /// Parse the whole file as `T`, turning toml's error into a located [`ConfigError`].
-    pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, ConfigError> {
-        toml::from_str(self.text).map_err(|e| {
-            let message = e.message().trim().to_string();
-            let hint = if message.contains("unknown field") {
-                "remove the key or correct its spelling; the expected keys are listed above"
-            } else if message.contains("invalid type") {
-                "give the value the type the message names (numbers are 1.0, strings are \"..\")"
-            } else if message.contains("unknown variant") {
-                "use one of the listed values"
-            } else {
-                "see the config examples in configs/"
-            };
-            self.error(e.span(), "", message, hint)
-        })
-    }
-}
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -156,7 +76,7 @@ impl Default for ModelConfig {
 }
 
 fn one() -> Spanned<f64> {
-    Spanned::new(0..0, 1.0)
+    unspanned(1.0)
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
@@ -197,11 +117,11 @@ pub struct AdaptationConfig {
 }
 
 fn default_gamma() -> Spanned<f64> {
-    Spanned::new(0..0, 2.0)
+    unspanned(2.0)
 }
 
 fn default_epsilon() -> Spanned<f64> {
-    Spanned::new(0..0, 5.0)
+    unspanned(5.0)
 }
 
 impl Default for AdaptationConfig {
@@ -290,11 +210,11 @@ pub struct ReferenceConfig {
 }
 
 fn elbow() -> Spanned<String> {
-    Spanned::new(0..0, "elbow".into())
+    unspanned("elbow".into())
 }
 
 fn shoulder() -> Spanned<String> {
-    Spanned::new(0..0, "shoulder".into())
+    unspanned("shoulder".into())
 }
 
 /// A file holding just the control sections: what `configs/` experiments share.
@@ -303,11 +223,6 @@ fn shoulder() -> Spanned<String> {
 pub struct ControlConfig {
     pub controller: ControllerConfig,
     pub reference: ReferenceConfig,
-}
-
-fn span_of<T>(s: &Spanned<T>) -> Option<Range<usize>> {
-    let span = s.span();
-    (span.end > 0).then_some(span)
 }
 
 fn joint_list(robot: &Robot) -> String {
@@ -614,13 +529,7 @@ pub struct ControlSetup {
 impl ControlConfig {
     /// Read `path` and bind it to `robot`.
     pub fn load(path: &Path, robot: &Robot) -> Result<ControlSetup, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
-            file: path.to_path_buf(),
-            position: None,
-            key: String::new(),
-            message: format!("cannot read the file: {e}"),
-            hint: "check the path; experiment configs ship in configs/".into(),
-        })?;
+        let text = xpdcs_toml::read(path, "experiment configs ship in configs/")?;
         let src = Source { path, text: &text };
         let cfg: ControlConfig = src.parse()?;
         Ok(ControlSetup {

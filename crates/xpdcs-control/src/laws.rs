@@ -343,6 +343,27 @@ impl Controller {
         self.gains.subtract_feedback(&self.e, &self.de, tau);
     }
 
+    /// The part of [`Controller::flops`] that updates ANLCT's estimates (0 for PD and NLCT):
+    /// what a split controller's adaptation node computes. The regressor form must evaluate
+    /// the regressor there too.
+    pub fn adaptation_flops(&self) -> u64 {
+        let n = self.dof() as u64;
+        match &self.law {
+            Law::Anlct {
+                form: Factorization::Planar(planar),
+                ..
+            } => planar.flops(true) - planar.flops(false) + 2 * n,
+            Law::Anlct {
+                form: Factorization::Regressor { model, .. },
+                ..
+            } => {
+                let cols = (PARAMETERS_PER_BODY * model.dof()) as u64;
+                cost::regressor(model.dof()) + 3 * n * cols + 2 * n
+            }
+            _ => 0,
+        }
+    }
+
     /// Floating-point operations per cycle, for the transputer compute-time model.
     pub fn flops(&self) -> u64 {
         let n = self.dof() as u64;

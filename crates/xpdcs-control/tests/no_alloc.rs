@@ -1,32 +1,15 @@
 //! A control cycle of every law allocates nothing (counting global allocator).
-#![allow(unsafe_code)] // a global allocator is unsafe by definition
 
 mod common;
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use xpdcs_control::reference::PaperJoints;
 use xpdcs_control::{
     Adaptation, ControlInput, Controller, Gains, InitialEstimate, Reference, Setpoint,
 };
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// Forwards to the system allocator and counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
+use xpdcs_testkit::{CountingAllocator, allocations};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn control_cycles_do_not_allocate() {
@@ -52,7 +35,7 @@ fn control_cycles_do_not_allocate() {
         let mut sp = vec![Setpoint::default(); n];
         let (q, qd, mut tau) = (vec![0.1; n], vec![0.2; n], vec![0.0; n]);
         let mut estimates = vec![0.0; law.estimate_count()];
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let before = allocations();
         for k in 0..200 {
             reference.sample(k as f64 / 800.0, &mut sp);
             let input = ControlInput {
@@ -64,7 +47,7 @@ fn control_cycles_do_not_allocate() {
             law.update(&input, &mut tau);
             law.write_estimates(&mut estimates);
         }
-        let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        let allocated = allocations() - before;
         assert_eq!(allocated, 0, "{:?} allocated {allocated} times", law.kind());
     }
 }

@@ -1,31 +1,13 @@
 //! The control-rate algorithms never allocate: a counting global allocator proves it.
-#![allow(unsafe_code)] // a global allocator is unsafe by definition
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use xpdcs_dynamics::nalgebra::DMatrix;
 use xpdcs_dynamics::{Gravity, PARAMETERS_PER_BODY};
-
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// It only forwards to the system allocator and counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
+use xpdcs_testkit::{CountingAllocator, allocations};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn algorithms_do_not_allocate() {
@@ -36,7 +18,7 @@ fn algorithms_do_not_allocate() {
     let mut y = DMatrix::zeros(n, PARAMETERS_PER_BODY * n);
     let (q, qd, qdd) = ([0.1; 6], [0.2; 6], [0.3; 6]);
     let mut tau = [0.0; 6];
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = allocations();
     for _ in 0..100 {
         robot.rnea(&mut ws, &q, &qd, &qdd, Gravity::On, &mut tau);
         robot.mass_matrix(&mut ws, &q, &mut m);
@@ -46,7 +28,7 @@ fn algorithms_do_not_allocate() {
         let poses = robot.forward_kinematics(&mut ws, &q);
         std::hint::black_box(poses);
     }
-    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    let after = allocations();
     assert_eq!(
         after - before,
         0,

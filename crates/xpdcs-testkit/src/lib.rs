@@ -1,0 +1,48 @@
+//! Test support for the xpdcs crates.
+//!
+//! [`CountingAllocator`] proves that a code path does not allocate:
+//!
+//! ```ignore
+//! #[global_allocator]
+//! static GLOBAL: xpdcs_testkit::CountingAllocator = xpdcs_testkit::CountingAllocator;
+//!
+//! let before = xpdcs_testkit::allocations();
+//! hot_path();
+//! assert_eq!(xpdcs_testkit::allocations() - before, 0);
+//! ```
+#![allow(unsafe_code)] // a global allocator is unsafe by definition
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+thread_local! {
+    /// Allocations made by this thread: the test harness's own threads allocate too.
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+/// Forwards to the system allocator and counts each thread's allocations.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CountingAllocator;
+
+// SAFETY: every call is forwarded unchanged to `System`, which upholds the contract.
+unsafe impl GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        // try_with: the thread-local may already be gone while a thread exits.
+        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+/// Allocations (and reallocations) made so far by the calling thread.
+pub fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}

@@ -1,0 +1,407 @@
+//! Shipped topologies, malformed files, routes and the one-cycle timing model.
+
+use std::path::{Path, PathBuf};
+
+use xpdcs_topology::{BoundTopology, Channel, ChannelPolicy, Exchange, Topology, Workload};
+
+fn repo(path: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(path)
+}
+
+fn joint_names(n: usize) -> Vec<String> {
+    (0..n).map(|j| format!("j{j}")).collect()
+}
+
+fn bound(file: &str) -> BoundTopology {
+    let t = Topology::load(&repo(&format!("topologies/{file}"))).unwrap_or_else(|e| panic!("{e}"));
+    let names = joint_names(
+        t.joints
+            .expect("shipped topologies state their joint count"),
+    );
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    t.bind(&names).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// NLCT on the 2-DoF SCARA in its closed form: 94 flops per cycle.
+const NLCT_2DOF: Workload = Workload {
+    dof: 2,
+    control_flops: 94,
+    adaptation_flops: 0,
+    estimate_values: 0,
+};
+
+const SHIPPED: [&str; 6] = [
+    "star.toml",
+    "chain.toml",
+    "ring.toml",
+    "star-host.toml",
+    "split-controller.toml",
+    "puma-tree.toml",
+];
+
+#[test]
+fn every_shipped_topology_is_valid_and_timed() {
+    for file in SHIPPED {
+        let b = bound(file);
+        let dof = b.actuators.len();
+        let work = Workload {
+            dof,
+            control_flops: 94,
+            adaptation_flops: 40,
+            estimate_values: 12,
+        };
+        let timing = b.cycle_timing(&work);
+        assert_eq!(timing.apply.len(), dof, "{file}");
+        assert!(timing.compute_end > timing.compute_start, "{file}");
+        for r in b.routes() {
+            let m = timing.message(r.channel).unwrap();
+            assert!(
+                m.arrived > m.sent && m.sent >= 0.0,
+                "{file}: {:?}",
+                r.channel
+            );
+            assert_eq!(m.hops.len(), r.hops.len(), "{file}");
+        }
+    }
+}
+
+/// The star at 20 Mbit/s, by hand (processor figures in processor.rs, T800 at 20 MHz):
+/// - each actuator samples for 10 us and starts its send (1.5 us): sent at 11.5 us;
+/// - 8 bytes x 13 bits / 20 Mbit/s = 5.2 us on its own link: both states arrive at 16.7 us;
+/// - the controller receives them one after the other (1.5 us each): 18.2, 19.7 us;
+/// - 94 flops / 1.5 Mflop/s = 62.667 us of compute: 19.7 .. 82.367 us;
+/// - torque 0: start-up to 83.867, 4 bytes = 2.6 us on the wire, arrives 86.467; the
+///   actuator receives (1.5) and drives the motor (5): applied at 92.967 us;
+/// - torque 1: start-up 83.867 .. 85.367, arrives 87.967, applied at 94.467 us;
+/// - slack: 1250 - 94.467 = 1155.533 us.
+#[test]
+fn star_timing_matches_the_hand_calculation() {
+    let timing = bound("star.toml").cycle_timing(&NLCT_2DOF);
+    let close = |got: f64, want_us: f64| (got * 1e6 - want_us).abs() < 1e-6;
+    let s0 = timing.message(Channel::State(0)).unwrap();
+    assert!(close(s0.sent, 11.5) && close(s0.arrived, 16.7), "{s0:?}");
+    assert!(
+        close(timing.compute_start, 19.7),
+        "{}",
+        timing.compute_start
+    );
+    assert!(
+        close(timing.compute_end, 19.7 + 94.0 / 1.5),
+        "{}",
+        timing.compute_end
+    );
+    let t0 = timing.message(Channel::Torque(0)).unwrap();
+    assert!(
+        close(t0.sent, 83.866_666_67) && close(t0.arrived, 86.466_666_67),
+        "{t0:?}"
+    );
+    assert!(close(timing.apply[0], 92.966_666_67), "{:?}", timing.apply);
+    assert!(close(timing.apply[1], 94.466_666_67), "{:?}", timing.apply);
+    assert!(
+        close(timing.slack(), 1250.0 - 94.466_666_67),
+        "{}",
+        timing.slack()
+    );
+}
+
+#[test]
+fn the_far_joint_of_a_chain_waits_longer_than_on_the_star() {
+    let star = bound("star.toml").cycle_timing(&NLCT_2DOF);
+    let chain = bound("chain.toml").cycle_timing(&NLCT_2DOF);
+    let latency = |t: &xpdcs_topology::CycleTiming, c| t.message(c).unwrap().latency();
+    assert!(latency(&chain, Channel::State(1)) > latency(&star, Channel::State(1)));
+    // State 1 crosses two links and waits for act0's CPU to forward it: 5.2 + 5 + 5.2 us.
+    assert!((latency(&chain, Channel::State(1)) * 1e6 - 15.4).abs() < 1e-6);
+    assert!(chain.slack() < star.slack());
+}
+
+#[test]
+fn ring_breaks_ties_by_port_order() {
+    let b = bound("ring.toml");
+    let t = &b.topology;
+    let route = b
+        .routes()
+        .into_iter()
+        .find(|r| r.channel == Channel::State(0))
+        .unwrap();
+    let names: Vec<&str> = route
+        .nodes()
+        .iter()
+        .map(|&n| t.nodes[n].name.as_str())
+        .collect();
+    assert_eq!(names, ["act0", "r0", "ctrl"], "act0's port 0 leads to r0");
+    let route = b
+        .routes()
+        .into_iter()
+        .find(|r| r.channel == Channel::State(1))
+        .unwrap();
+    assert_eq!(route.hops.len(), 1);
+}
+
+#[test]
+fn puma_tree_reaches_six_actuators_through_two_routers() {
+    let b = bound("puma-tree.toml");
+    let hops: Vec<usize> = (0..6)
+        .map(|j| {
+            b.routes()
+                .into_iter()
+                .find(|r| r.channel == Channel::State(j))
+                .unwrap()
+                .hops
+                .len()
+        })
+        .collect();
+    assert_eq!(hops, [1, 1, 2, 2, 2, 2]);
+    // r0 serves joints 2 and 3 over one link to ctrl: their states queue behind each other.
+    let timing = b.cycle_timing(&Workload {
+        dof: 6,
+        control_flops: 2000,
+        adaptation_flops: 0,
+        estimate_values: 0,
+    });
+    let (s2, s3) = (
+        timing.message(Channel::State(2)).unwrap(),
+        timing.message(Channel::State(3)).unwrap(),
+    );
+    assert!(
+        s3.arrived > s2.arrived + 5.0e-6,
+        "{} vs {}",
+        s3.arrived,
+        s2.arrived
+    );
+}
+
+#[test]
+fn host_traffic_costs_the_controller_time() {
+    let star = bound("star.toml").cycle_timing(&NLCT_2DOF);
+    let host = bound("star-host.toml").cycle_timing(&NLCT_2DOF);
+    assert!(host.compute_start > star.compute_start);
+    assert!(
+        host.message(Channel::HostLog).is_some() && host.message(Channel::HostReference).is_some()
+    );
+    assert!(host.slack() < star.slack());
+}
+
+#[test]
+fn split_controller_moves_the_adaptation_off_the_controller() {
+    let work = Workload {
+        dof: 2,
+        control_flops: 94,
+        adaptation_flops: 600,
+        estimate_values: 12,
+    };
+    let star = bound("star.toml").cycle_timing(&work);
+    let split = bound("split-controller.toml").cycle_timing(&work);
+    assert!(
+        split.compute_end < star.compute_end,
+        "the controller no longer runs eq. 7-8"
+    );
+    let ready = split
+        .estimates_ready
+        .expect("a split controller returns estimates");
+    assert!(
+        ready > split.compute_start && ready < split.period,
+        "estimates at {ready}"
+    );
+    assert_eq!(split.message(Channel::Estimates).unwrap().bytes, 48);
+}
+
+fn with_protocol(file: &str, exchange: Exchange, channel: ChannelPolicy) -> BoundTopology {
+    let mut b = bound(file);
+    b.topology.protocol.exchange = exchange;
+    b.topology.protocol.channel = channel;
+    b
+}
+
+#[test]
+fn seq_exchange_serializes_what_par_overlaps() {
+    let par =
+        with_protocol("chain.toml", Exchange::Par, ChannelPolicy::Sync).cycle_timing(&NLCT_2DOF);
+    let seq_sync =
+        with_protocol("chain.toml", Exchange::Seq, ChannelPolicy::Sync).cycle_timing(&NLCT_2DOF);
+    let seq_buffered = with_protocol(
+        "chain.toml",
+        Exchange::Seq,
+        ChannelPolicy::Buffered { depth: 2 },
+    )
+    .cycle_timing(&NLCT_2DOF);
+    assert!(
+        seq_sync.slack() < par.slack(),
+        "seq/sync {} par {}",
+        seq_sync.slack(),
+        par.slack()
+    );
+    // With buffered channels the controller's sends do not wait for a rendezvous.
+    assert!(seq_buffered.slack() > seq_sync.slack());
+}
+
+#[test]
+fn too_much_compute_misses_the_deadline() {
+    let b = bound("puma-tree.toml");
+    // ANLCT in regressor form on a T800-20: about 20 000 flops, 13 ms.
+    let timing = b.cycle_timing(&Workload {
+        dof: 6,
+        control_flops: 20_000,
+        adaptation_flops: 0,
+        estimate_values: 0,
+    });
+    assert!(timing.slack() < 0.0);
+}
+
+#[test]
+fn binding_checks_the_robot() {
+    let t = Topology::load(&repo("topologies/star.toml")).unwrap();
+    let err = t.clone().bind(&["a", "b", "c"]).unwrap_err().to_string();
+    assert!(err.contains("for 2 joints, the robot has 3"), "{err}");
+    let by_name = r#"
+name = "named"
+[[node]]
+name = "ctrl"
+role = "controller"
+[[node]]
+name = "a"
+role = "actuator"
+joint = "elbow"
+[[link]]
+a = "ctrl:0"
+b = "a:0"
+"#;
+    let t = Topology::from_str(by_name, Path::new("named.toml")).unwrap();
+    let err = t
+        .clone()
+        .bind(&["shoulder", "elbow"])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("joint shoulder has no actuator"), "{err}");
+    let err = t.clone().bind(&["wrist"]).unwrap_err().to_string();
+    assert!(
+        err.contains("drives joint 'elbow', which the robot does not have"),
+        "{err}"
+    );
+    assert_eq!(t.bind(&["elbow"]).unwrap().actuators, vec![1]);
+}
+
+/// (file, key, line, text the message must contain)
+const MALFORMED: &[(&str, &str, Option<usize>, &str)] = &[
+    (
+        "actuator_without_joint.toml",
+        "node.joint",
+        Some(19),
+        "drives no joint",
+    ),
+    ("bad_endpoint.toml", "link.a", Some(24), "is not node:port"),
+    (
+        "buffered_without_depth.toml",
+        "protocol.channel",
+        Some(33),
+        "needs a depth",
+    ),
+    (
+        "disconnected.toml",
+        "link",
+        Some(19),
+        "not connected to controller",
+    ),
+    (
+        "duplicate_node.toml",
+        "node.name",
+        Some(19),
+        "a second node named 'act0'",
+    ),
+    ("five_links.toml", "link", Some(52), "more than 4 links"),
+    (
+        "joint_on_router.toml",
+        "node.joint",
+        Some(12),
+        "only actuators drive joints",
+    ),
+    (
+        "joint_without_actuator.toml",
+        "joints",
+        Some(6),
+        "joint 1 has no actuator",
+    ),
+    ("negative_rate.toml", "rate_hz", Some(4), "must be positive"),
+    (
+        "no_controller.toml",
+        "node",
+        None,
+        "no node has role = \"controller\"",
+    ),
+    ("not_toml.toml", "", Some(2), "unclosed array table"),
+    (
+        "port_out_of_range.toml",
+        "link.a",
+        Some(28),
+        "is not 0, 1, 2 or 3",
+    ),
+    (
+        "port_used_twice.toml",
+        "link",
+        Some(28),
+        "already used by the link on line 24",
+    ),
+    ("self_link.toml", "link.b", Some(29), "to itself"),
+    (
+        "two_actuators_one_joint.toml",
+        "joints",
+        Some(6),
+        "two actuators",
+    ),
+    (
+        "two_controllers.toml",
+        "node.role",
+        Some(20),
+        "a second controller",
+    ),
+    (
+        "unknown_cpu.toml",
+        "node.cpu",
+        Some(11),
+        "unknown processor 't9000'",
+    ),
+    ("unknown_key.toml", "", Some(5), "unknown field `ratehz`"),
+    (
+        "unknown_node.toml",
+        "link.b",
+        Some(29),
+        "unknown node 'act9'",
+    ),
+    (
+        "unknown_role.toml",
+        "",
+        Some(15),
+        "unknown variant `sensor`",
+    ),
+    (
+        "wrong_type.toml",
+        "",
+        Some(4),
+        "invalid type: string \"fast\"",
+    ),
+];
+
+#[test]
+fn malformed_files_give_their_errors() {
+    for (file, key, line, text) in MALFORMED {
+        let path = repo(&format!("tests/fixtures/bad-topology/{file}"));
+        let err = Topology::load(&path).expect_err(file);
+        assert_eq!(err.key, *key, "{file}: {err}");
+        assert_eq!(err.position.map(|p| p.0), *line, "{file}: {err}");
+        let shown = err.to_string();
+        assert!(shown.contains(text), "{file}: '{shown}' lacks '{text}'");
+        assert!(
+            shown.contains(file) && shown.contains("hint:"),
+            "{file}: {shown}"
+        );
+    }
+    let mut files: Vec<String> = std::fs::read_dir(repo("tests/fixtures/bad-topology"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    let listed: Vec<String> = MALFORMED.iter().map(|m| m.0.to_string()).collect();
+    assert_eq!(files, listed, "every fixture is listed once, in order");
+}

@@ -1,0 +1,101 @@
+//! `xpdcs check` end to end: shipped topologies print their budget, malformed ones exit 2.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn xpdcs(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_xpdcs"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the xpdcs binary runs")
+}
+
+#[test]
+fn shipped_topologies_pass_and_print_the_budget() {
+    for file in [
+        "star",
+        "chain",
+        "ring",
+        "star-host",
+        "split-controller",
+        "puma-tree",
+    ] {
+        let path = format!("topologies/{file}.toml");
+        let out = xpdcs(&["check", &path]);
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{path}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        for needle in [
+            "nodes",
+            "links",
+            "routes and modeled latency",
+            "slack to the 1250.0 us period",
+        ] {
+            assert!(text.contains(needle), "{path} lacks '{needle}':\n{text}");
+        }
+    }
+}
+
+#[test]
+fn json_has_routes_and_timing() {
+    let out = xpdcs(&["check", "topologies/chain.toml", "--json"]);
+    assert!(out.status.success());
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["topology"], "chain");
+    let routes = doc["routes"].as_array().unwrap();
+    let state1 = routes.iter().find(|r| r["channel"] == "state1").unwrap();
+    assert_eq!(state1["path"], serde_json::json!(["act1", "act0", "ctrl"]));
+    assert!(doc["timing"]["slack_s"].as_f64().unwrap() > 0.0);
+    assert_eq!(doc["timing"]["meets_deadline"], true);
+}
+
+#[test]
+fn a_robot_that_does_not_fit_the_topology_exits_2() {
+    let out = xpdcs(&[
+        "check",
+        "topologies/star.toml",
+        "--robot",
+        "configs/robots/puma560.urdf",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("for 2 joints, the robot has 6"));
+}
+
+#[test]
+fn anlct_on_the_puma_tree_misses_the_t800_deadline() {
+    let out = xpdcs(&[
+        "check",
+        "topologies/puma-tree.toml",
+        "--law",
+        "anlct",
+        "--json",
+    ]);
+    assert!(out.status.success());
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["timing"]["meets_deadline"], false, "{doc}");
+}
+
+#[test]
+fn every_malformed_topology_exits_2_without_panicking() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/bad-topology");
+    let mut count = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        let out = xpdcs(&["check", path.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{}: {err}", path.display());
+        assert!(
+            err.starts_with("error: ") && err.contains("hint:") && !err.contains("panicked"),
+            "{err}"
+        );
+        count += 1;
+    }
+    assert!(
+        count >= 12,
+        "at least 12 malformed topologies, found {count}"
+    );
+}

@@ -1,0 +1,52 @@
+//! Plant cost per 800 Hz control period (all its substeps), rapier and the RK4 oracle, for
+//! the 2-DoF SCARA and the 6-DoF PUMA 560. `cargo bench --bench plant`.
+
+use std::path::Path;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use xpdcs_dynamics::Robot;
+use xpdcs_plant::{ArmModel, Plant, PlantSettings};
+
+fn plant(c: &mut Criterion) {
+    for (label, file) in [
+        ("2dof_scara", "configs/robots/gmf_a500.urdf"),
+        ("6dof_puma560", "configs/robots/puma560.urdf"),
+    ] {
+        let robot =
+            Robot::from_urdf_file(Path::new(env!("CARGO_MANIFEST_DIR")).join(file)).unwrap();
+        let n = robot.dof();
+        let mut group = c.benchmark_group(label);
+        for (name, model) in [
+            ("rapier_period", ArmModel::Rapier),
+            ("analytic_period", ArmModel::Analytic),
+        ] {
+            let settings = PlantSettings {
+                model,
+                gravity: false,
+                ..PlantSettings::ideal(n)
+            };
+            let mut plant = Plant::new(&robot, &settings, 800.0).unwrap();
+            plant.set_state(&vec![0.1; n], &vec![0.5; n]);
+            let mut k = 0u64;
+            group.bench_function(name, |b| {
+                b.iter(|| {
+                    let t = k as f64 / 800.0;
+                    for j in 0..n {
+                        plant.command(j, (t * 3.0 + j as f64).sin(), t);
+                    }
+                    plant.advance_period();
+                    k += 1;
+                })
+            });
+        }
+        group.finish();
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(30).warm_up_time(std::time::Duration::from_millis(500))
+        .measurement_time(std::time::Duration::from_secs(2));
+    targets = plant
+}
+criterion_main!(benches);

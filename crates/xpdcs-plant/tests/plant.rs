@@ -1,0 +1,416 @@
+//! The plant against its oracle, physics, and each drive effect.
+
+mod common;
+
+use common::*;
+use xpdcs_control::{Controller, Gains, Reference};
+use xpdcs_dynamics::nalgebra::{DMatrix, DVector};
+use xpdcs_dynamics::{Gravity, Robot};
+use xpdcs_plant::{ArmModel, DriveParams, Payload, Plant, PlantSettings, SensorParams};
+
+fn fig4(settings: &PlantSettings, controller: &mut Controller, skip: f64) -> Run {
+    let scara = robot("gmf_a500.urdf");
+    let mut plant = Plant::new(&scara, settings, RATE_HZ).unwrap();
+    closed_loop(
+        &mut plant,
+        controller,
+        &Reference::paper_fig4(2, SCARA),
+        6.0,
+        skip,
+    )
+}
+
+#[test]
+fn rapier_and_analytic_plants_agree_within_1_percent_under_pd() {
+    let rapier = fig4(
+        &settings(ArmModel::Rapier, 4),
+        &mut Controller::pd(scara_gains()),
+        1.0,
+    );
+    let analytic = fig4(
+        &settings(ArmModel::Analytic, 4),
+        &mut Controller::pd(scara_gains()),
+        1.0,
+    );
+    for j in 0..2 {
+        let (r, a) = (rapier.norms.rms(j), analytic.norms.rms(j));
+        assert!(
+            ((r - a) / a).abs() < 0.01,
+            "joint {j}: rapier RMS {r:.6e}, analytic {a:.6e}"
+        );
+    }
+}
+
+#[test]
+fn nlct_on_rapier_tracks_figure_4_within_2e_4() {
+    let scara = robot("gmf_a500.urdf");
+    let run = fig4(
+        &PlantSettings::ideal(2),
+        &mut Controller::nlct(scara, scara_gains()),
+        1.0,
+    );
+    assert!(
+        run.max_after < 2e-4,
+        "max error after 1 s: {:.3e} rad",
+        run.max_after
+    );
+}
+
+fn energy(robot: &Robot, q: &[f64], qd: &[f64], gravity: bool) -> f64 {
+    let n = robot.dof();
+    let mut ws = robot.workspace();
+    let mut m = DMatrix::zeros(n, n);
+    robot.mass_matrix(&mut ws, q, &mut m);
+    let v = DVector::from_column_slice(qd);
+    let kinetic = 0.5 * (v.transpose() * &m * &v)[0];
+    // Potential energy: the work of the gravity torques from the zero configuration, by
+    // the trapezoid rule along the straight line q(s) = s q.
+    let mut g = vec![0.0; n];
+    let steps = 2000;
+    let mut potential = 0.0;
+    for k in 0..=steps {
+        let s = k as f64 / steps as f64;
+        let qs: Vec<f64> = q.iter().map(|x| x * s).collect();
+        robot.gravity_torques(&mut ws, &qs, &mut g);
+        let w = if k == 0 || k == steps { 0.5 } else { 1.0 };
+        potential += w * g.iter().zip(q).map(|(gi, qi)| gi * qi).sum::<f64>() / steps as f64;
+    }
+    if gravity {
+        kinetic + potential
+    } else {
+        kinetic
+    }
+}
+
+/// Energy is unambiguous without gravity (no arbitrary potential reference), so both
+/// integrators are held to 1 % there; with gravity, the RK4 oracle is. (rapier's first-order
+/// integrator drifts measurably on a torque-free PUMA tumbling under gravity: about 35 % of
+/// |E0| = 2.5 J in 10 s at 4 substeps, 2.5 % at 64.)
+#[test]
+fn energy_drifts_less_than_1_percent_in_10_s_without_torque() {
+    for (name, model, gravity) in [
+        ("gmf_a500.urdf", ArmModel::Rapier, false),
+        ("gmf_a500.urdf", ArmModel::Analytic, false),
+        ("puma560.urdf", ArmModel::Rapier, false),
+        ("puma560.urdf", ArmModel::Analytic, false),
+        ("puma560.urdf", ArmModel::Analytic, true),
+    ] {
+        let r = robot(name);
+        let n = r.dof();
+        let settings = PlantSettings {
+            model,
+            gravity,
+            ..PlantSettings::ideal(n)
+        };
+        let mut plant = Plant::new(&r, &settings, RATE_HZ).unwrap();
+        let qd0: Vec<f64> = (0..n).map(|i| 1.5 - 0.4 * i as f64).collect();
+        plant.set_state(&vec![0.2; n], &qd0);
+        let e0 = energy(&r, plant.true_position(), plant.true_velocity(), gravity);
+        for _ in 0..(10.0 * RATE_HZ) as usize {
+            plant.advance_period();
+        }
+        let e1 = energy(&r, plant.true_position(), plant.true_velocity(), gravity);
+        let drift = ((e1 - e0) / e0).abs();
+        assert!(
+            drift < 0.01,
+            "{name} {model:?} gravity {gravity}: energy {e0:.6} -> {e1:.6} ({:.3} %)",
+            100.0 * drift
+        );
+    }
+}
+
+#[test]
+fn two_runs_are_bit_identical() {
+    for model in [ArmModel::Rapier, ArmModel::Analytic] {
+        let s = PlantSettings {
+            model,
+            drives: vec![DriveParams::NSK_DIRECT, DriveParams::FANUC_47],
+            ..PlantSettings::ideal(2)
+        };
+        let scara = robot("gmf_a500.urdf");
+        let a = fig4(&s, &mut Controller::nlct(scara.clone(), scara_gains()), 0.0).trajectory;
+        let b = fig4(&s, &mut Controller::nlct(scara, scara_gains()), 0.0).trajectory;
+        assert_eq!(a.len(), b.len());
+        assert!(
+            a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
+            "{model:?} runs differ"
+        );
+    }
+}
+
+/// RMS error of joint `j` under PD on figure 4 with `drives` and `sensors`.
+fn pd_rms(
+    drives: [DriveParams; 2],
+    sensors: [SensorParams; 2],
+    j: usize,
+    controller: Option<Controller>,
+) -> f64 {
+    let s = PlantSettings {
+        drives: drives.to_vec(),
+        sensors: sensors.to_vec(),
+        ..PlantSettings::ideal(2)
+    };
+    let mut c = controller.unwrap_or_else(|| Controller::pd(scara_gains()));
+    fig4(&s, &mut c, 1.0).norms.rms(j)
+}
+
+const IDEAL: [DriveParams; 2] = [DriveParams::IDEAL; 2];
+const EXACT: [SensorParams; 2] = [SensorParams::IDEAL; 2];
+
+#[test]
+fn coulomb_friction_on_the_shoulder_worsens_its_tracking() {
+    let friction = DriveParams {
+        coulomb: 15.0,
+        viscous: 5.0,
+        ..DriveParams::IDEAL
+    };
+    let (ideal, rough) = (
+        pd_rms(IDEAL, EXACT, 0, None),
+        pd_rms([friction, DriveParams::IDEAL], EXACT, 0, None),
+    );
+    assert!(
+        rough > 1.05 * ideal,
+        "ideal {ideal:.4e}, with friction {rough:.4e}"
+    );
+}
+
+#[test]
+fn saturation_worsens_tracking() {
+    // Figure 4 asks about 57 N m of the shoulder; allow 30.
+    let weak = DriveParams {
+        torque_limit: 30.0,
+        ..DriveParams::IDEAL
+    };
+    let (ideal, clipped) = (
+        pd_rms(IDEAL, EXACT, 0, None),
+        pd_rms([weak, DriveParams::IDEAL], EXACT, 0, None),
+    );
+    assert!(
+        clipped > 1.5 * ideal,
+        "ideal {ideal:.4e}, saturated {clipped:.4e}"
+    );
+}
+
+/// Lost motion shows where the transmitted torque reverses: the elbow follows its own
+/// reversing reference (figure 5's, omega = 4) under NLCT, with and without backlash. The
+/// gear is otherwise nearly transparent (a light rotor, no friction), so that the dead zone
+/// is the only difference the controller does not know about.
+#[test]
+fn backlash_in_the_elbow_gear_worsens_its_tracking() {
+    let scara = robot("gmf_a500.urdf");
+    let rms = |backlash: f64| {
+        let transparent = DriveParams {
+            rotor_inertia: 4.5e-6, // 0.01 kg m^2 reflected
+            stiffness: 5.0e3,
+            damping: 4.0,
+            viscous: 0.0,
+            coulomb: 0.0,
+            ..DriveParams::FANUC_47
+        };
+        let drive = DriveParams {
+            backlash,
+            ..transparent
+        };
+        let s = PlantSettings {
+            drives: vec![DriveParams::IDEAL, drive],
+            ..PlantSettings::ideal(2)
+        };
+        let mut plant = Plant::new(&scara, &s, RATE_HZ).unwrap();
+        let mut nlct = Controller::nlct(scara.clone(), scara_gains());
+        closed_loop(
+            &mut plant,
+            &mut nlct,
+            &Reference::paper_fig5(2, SCARA, 4.0),
+            6.0,
+            1.0,
+        )
+        .norms
+        .rms(1)
+    };
+    let (tight, loose) = (rms(0.0), rms(0.005));
+    assert!(
+        loose > 1.5 * tight,
+        "no backlash {tight:.4e}, 5 mrad backlash {loose:.4e}"
+    );
+}
+
+#[test]
+fn gear_compliance_and_rotor_inertia_worsen_nlct_on_the_elbow() {
+    // NLCT's model is the rigid URDF: the geared drive's dynamics are unmodeled, as in the
+    // paper's figure 6 discussion.
+    let scara = robot("gmf_a500.urdf");
+    let nlct = || Some(Controller::nlct(scara.clone(), scara_gains()));
+    let rigid = pd_rms(IDEAL, EXACT, 1, nlct());
+    let geared = pd_rms(
+        [DriveParams::IDEAL, DriveParams::FANUC_47],
+        EXACT,
+        1,
+        nlct(),
+    );
+    assert!(
+        geared > 10.0 * rigid,
+        "rigid {rigid:.3e}, geared {geared:.3e}"
+    );
+}
+
+#[test]
+fn encoder_quantization_worsens_nlct_tracking() {
+    let scara = robot("gmf_a500.urdf");
+    let coarse = SensorParams {
+        counts_per_rev: 2000.0,
+        velocity_cutoff_hz: 100.0,
+        delay_s: 0.0,
+    };
+    let exact = pd_rms(
+        IDEAL,
+        EXACT,
+        0,
+        Some(Controller::nlct(scara.clone(), scara_gains())),
+    );
+    let quantized = pd_rms(
+        IDEAL,
+        [coarse; 2],
+        0,
+        Some(Controller::nlct(scara, scara_gains())),
+    );
+    assert!(
+        quantized > 2.0 * exact,
+        "exact {exact:.3e}, 2000 counts/rev {quantized:.3e}"
+    );
+}
+
+/// NLCT cancels the dynamics at the sampled state: a stale sample leaves the error it
+/// should have cancelled.
+#[test]
+fn sampling_delay_worsens_tracking() {
+    let scara = robot("gmf_a500.urdf");
+    let late = SensorParams {
+        delay_s: 1.0 / RATE_HZ,
+        ..SensorParams::IDEAL
+    };
+    let nlct = || Some(Controller::nlct(scara.clone(), scara_gains()));
+    let (now, delayed) = (
+        pd_rms(IDEAL, EXACT, 0, nlct()),
+        pd_rms(IDEAL, [late; 2], 0, nlct()),
+    );
+    assert!(
+        delayed > 2.0 * now,
+        "no delay {now:.4e}, one period {delayed:.4e}"
+    );
+}
+
+#[test]
+fn a_payload_compromises_nlct() {
+    let scara = robot("gmf_a500.urdf");
+    let tool = xpdcs_dynamics::nalgebra::Vector3::new(0.30, 0.0, 0.0);
+    let with = PlantSettings {
+        payload: Some(Payload {
+            mass_kg: 5.0,
+            position: tool,
+            attach_s: 2.0,
+        }),
+        ..PlantSettings::ideal(2)
+    };
+    let clean = fig4(
+        &PlantSettings::ideal(2),
+        &mut Controller::nlct(scara.clone(), scara_gains()),
+        2.5,
+    );
+    let loaded = fig4(&with, &mut Controller::nlct(scara, scara_gains()), 2.5);
+    assert!(
+        loaded.norms.rms(0) > 10.0 * clean.norms.rms(0),
+        "{:.3e} vs {:.3e}",
+        loaded.norms.rms(0),
+        clean.norms.rms(0)
+    );
+}
+
+#[test]
+fn commands_take_effect_at_their_substep() {
+    let scara = robot("gmf_a500.urdf");
+    let mut plant = Plant::new(
+        &scara,
+        &PlantSettings {
+            model: ArmModel::Analytic,
+            ..PlantSettings::ideal(2)
+        },
+        RATE_HZ,
+    )
+    .unwrap();
+    let h = plant.substep_duration();
+    // A command arriving 2.4 substeps into the period rounds to substep 2: for two substeps
+    // the joint is at rest.
+    plant.command(0, 50.0, 2.4 * h);
+    plant.advance_period();
+    assert_eq!(plant.commanded_torque()[0], 50.0);
+    let mut reference = Plant::new(
+        &scara,
+        &PlantSettings {
+            model: ArmModel::Analytic,
+            ..PlantSettings::ideal(2)
+        },
+        RATE_HZ,
+    )
+    .unwrap();
+    reference.command(0, 50.0, 0.0);
+    reference.advance_period();
+    let (late, early) = (plant.true_velocity()[0], reference.true_velocity()[0]);
+    // Velocity grows linearly from rest: 2 of 4 substeps of torque give half the velocity.
+    assert!((late / early - 0.5).abs() < 1e-3, "{late} vs {early}");
+}
+
+#[test]
+fn gravity_follows_the_config() {
+    let puma = robot("puma560.urdf");
+    for gravity in [true, false] {
+        let s = PlantSettings {
+            gravity,
+            model: ArmModel::Analytic,
+            ..PlantSettings::ideal(6)
+        };
+        let mut plant = Plant::new(&puma, &s, RATE_HZ).unwrap();
+        for _ in 0..80 {
+            plant.advance_period();
+        }
+        let moved = plant.true_position()[1].abs();
+        assert_eq!(
+            moved > 1e-3,
+            gravity,
+            "shoulder moved {moved} with gravity {gravity}"
+        );
+    }
+    // Holding the arm with g(q) keeps it still on rapier too.
+    let s = PlantSettings::ideal(6);
+    let mut plant = Plant::new(&puma, &s, RATE_HZ).unwrap();
+    let mut ws = puma.workspace();
+    let mut g = vec![0.0; 6];
+    puma.gravity_torques(&mut ws, &[0.0; 6], &mut g);
+    for (j, gj) in g.iter().enumerate() {
+        plant.command(j, *gj, 0.0);
+    }
+    for _ in 0..800 {
+        plant.advance_period();
+    }
+    let drift = plant
+        .true_position()
+        .iter()
+        .fold(0.0f64, |m, x| m.max(x.abs()));
+    assert!(drift < 1e-3, "arm held by g(q) drifted {drift} rad in 1 s");
+    let _ = Gravity::On;
+}
+
+#[test]
+fn an_unstable_gear_is_refused() {
+    let scara = robot("gmf_a500.urdf");
+    let stiff = DriveParams {
+        stiffness: 1e9,
+        ..DriveParams::FANUC_47
+    };
+    let s = PlantSettings {
+        drives: vec![DriveParams::IDEAL, stiff],
+        ..PlantSettings::ideal(2)
+    };
+    let err = Plant::new(&scara, &s, RATE_HZ).unwrap_err().to_string();
+    assert!(err.contains("elbow") && err.contains("substeps"), "{err}");
+    let _ = Gains::diagonal(&[1.0], &[1.0]);
+}

@@ -29,6 +29,13 @@ enum Command {
     /// 2-bit acknowledge per byte), store-and-forward routing, the processors' message costs
     /// and the control law's operation count. Exits 2 on an invalid file.
     Check(commands::check::CheckArgs),
+    /// Run an experiment on a topology: every transputer an actor over iceoryx2.
+    ///
+    /// The arm (rapier or the RK4 oracle) is the clock of a deterministic lockstep at the
+    /// topology's rate; messages travel hop by hop and land when the timing model says.
+    /// Prints per-joint tracking (the paper's eq. 11 L2, RMS, max), per-channel latency
+    /// (modeled and measured), late commands, overruns and the real-time factor.
+    Run(commands::run::RunArgs),
 }
 
 fn main() -> ExitCode {
@@ -36,6 +43,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Model(args) => commands::model::run(&args),
         Command::Check(args) => commands::check::run(&args),
+        Command::Run(args) => commands::run::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

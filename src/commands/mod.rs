@@ -2,6 +2,7 @@
 
 pub mod check;
 pub mod model;
+pub mod run;
 
 use std::fmt;
 
@@ -12,7 +13,6 @@ pub enum CliError {
     /// The user's file or argument is wrong; the message says what to fix.
     Input(String),
     /// Valid input, but the run failed.
-    #[allow(dead_code)] // the run commands use it
     Run(String),
 }
 

@@ -39,14 +39,31 @@ kind = "paper-fig5"
 omega = 4.0
 "#;
 
+/// The control sections of the shipped experiment files (the runtime reads the rest).
+#[derive(serde::Deserialize)]
+struct Sections {
+    controller: xpdcs_control::config::ControllerConfig,
+    reference: xpdcs_control::config::ReferenceConfig,
+}
+
 #[test]
 fn shipped_configs_load() {
     let robot = common::robot("gmf_a500.urdf");
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs");
     for (file, law) in [("fig4.toml", LawKind::Pd), ("fig5.toml", LawKind::Anlct)] {
-        let setup = ControlConfig::load(&dir.join(file), &robot).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(setup.controller.kind(), law, "{file}");
-        assert_eq!(setup.reference.dof(), 2);
+        let path = dir.join(file);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let src = Source {
+            path: &path,
+            text: &text,
+        };
+        let sections: Sections = src.parse().unwrap_or_else(|e| panic!("{e}"));
+        let controller = sections
+            .controller
+            .build(&src, &robot)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(controller.kind(), law, "{file}");
+        assert_eq!(sections.reference.build(&src, &robot).unwrap().dof(), 2);
     }
 }
 

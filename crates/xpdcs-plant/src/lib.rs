@@ -198,10 +198,13 @@ impl Plant {
         self.h
     }
 
-    /// Command `torque` on `joint` from virtual time `at` on (rounded to the nearest substep
-    /// boundary; a time already past applies at the next substep).
+    /// Command `torque` on `joint` from virtual time `at` on: from the first substep boundary
+    /// at or after `at`, so a command never acts before it arrives (a time already past
+    /// applies at the next substep).
     pub fn command(&mut self, joint: usize, torque: f64, at: f64) {
-        let substep = ((at / self.h).round().max(0.0) as u64).max(self.substep);
+        // The tolerance keeps a time that is a boundary up to rounding on that boundary.
+        let boundary = (at / self.h - 1e-9).ceil().max(0.0) as u64;
+        let substep = boundary.max(self.substep);
         // Keep the queue ordered by substep, then by arrival: a stable insertion.
         let index = self.pending.partition_point(|p| p.substep <= substep);
         self.pending.insert(

@@ -338,9 +338,9 @@ fn commands_take_effect_at_their_substep() {
     )
     .unwrap();
     let h = plant.substep_duration();
-    // A command arriving 2.4 substeps into the period rounds to substep 2: for two substeps
-    // the joint is at rest.
-    plant.command(0, 50.0, 2.4 * h);
+    // A command arriving 1.6 substeps into the period acts from substep 2, never before it
+    // arrives: for two substeps the joint is at rest.
+    plant.command(0, 50.0, 1.6 * h);
     plant.advance_period();
     assert_eq!(plant.commanded_torque()[0], 50.0);
     let mut reference = Plant::new(

@@ -1,0 +1,63 @@
+//! Whole-cycle throughput of a run (NLCT on the paper's star, figure 4) per isolation mode,
+//! with the rapier plant and with the RK4 oracle; and the measured one-way latency of one
+//! iceoryx2 hop. `cargo bench --bench runtime`: criterion times one simulated second; the
+//! lines printed first give simulated seconds per wall second and the latency percentiles.
+
+use std::path::{Path, PathBuf};
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use xpdcs_plant::ArmModel;
+use xpdcs_runtime::config::LawName;
+use xpdcs_runtime::{Experiment, IsolationMode, Pacing, RunOptions};
+use xpdcs_topology::Topology;
+
+fn repo(path: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
+}
+
+fn once(e: &Experiment, isolation: IsolationMode, seconds: f64) -> xpdcs_runtime::Summary {
+    let t = Topology::load(&repo("topologies/star.toml")).unwrap();
+    let names: Vec<&str> = e.robot.joint_names().collect();
+    let options = RunOptions {
+        isolation,
+        pacing: Pacing::Fast,
+        duration_s: Some(seconds),
+    };
+    xpdcs_runtime::run(t.bind(&names).unwrap(), e, options)
+        .unwrap()
+        .summary
+}
+
+fn runtime(c: &mut Criterion) {
+    let mut group = c.benchmark_group("star_nlct_1s");
+    group.sample_size(10);
+    for (plant, model) in [
+        ("rapier", ArmModel::Rapier),
+        ("analytic", ArmModel::Analytic),
+    ] {
+        let mut e =
+            Experiment::load(&repo("configs/fig4.toml"), None, Some(LawName::Nlct)).unwrap();
+        e.plant.model = model;
+        for (mode, isolation) in [
+            ("inline", IsolationMode::Inline),
+            ("thread", IsolationMode::Thread),
+        ] {
+            let s = once(&e, isolation, 10.0);
+            let hop = &s.channels[0];
+            println!(
+                "{plant}/{mode}: {:.1} simulated s per wall s; one hop ({}) p50 {:.1} us, p99 {:.1} us",
+                s.realtime_factor,
+                hop.channel,
+                hop.measured_p50_s * 1e6,
+                hop.measured_p99_s * 1e6
+            );
+            group.bench_function(format!("{plant}_{mode}"), |b| {
+                b.iter(|| once(&e, isolation, 1.0))
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, runtime);
+criterion_main!(benches);

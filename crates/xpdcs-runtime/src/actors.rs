@@ -1,0 +1,664 @@
+//! The actors. Transputers (controller, actuators, routers, host) see only their links;
+//! the plant is the physical arm and the clock of the lockstep.
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::Service;
+use xpdcs_control::{ControlInput, Controller, ErrorNorms, Reference, Setpoint};
+use xpdcs_plant::Plant;
+use xpdcs_topology::{Channel, NodeId, Role};
+
+use crate::RunError;
+use crate::messages::{Packet, kind, wall_ns};
+use crate::plan::Plan;
+use crate::transport::{Isolation, Outlet, Ports};
+
+/// Wall-clock latency samples of the messages that ended at an actor, per channel.
+#[derive(Debug, Clone, Default)]
+pub struct LatencyLog {
+    /// (channel index, ns) per message.
+    pub samples: Vec<(u32, u64)>,
+}
+
+/// What a transputer actor hands back at the end of a run.
+#[derive(Debug, Clone, Default)]
+pub struct NodeReport {
+    pub latencies: LatencyLog,
+    pub forwarded: u64,
+}
+
+/// The role-specific state of a transputer.
+#[derive(Debug)]
+enum Job {
+    Controller {
+        controller: Box<Controller>,
+        reference: Reference,
+        q: Vec<f64>,
+        qd: Vec<f64>,
+        have: Vec<bool>,
+        /// The host's reference of this cycle (3n values), when it has arrived.
+        host_reference: Vec<f64>,
+        have_host_reference: bool,
+        uses_host: bool,
+        setpoints: Vec<Setpoint>,
+        tau: Vec<f64>,
+        cycle: u64,
+    },
+    Actuator {
+        joint: usize,
+    },
+    Host {
+        reference: Reference,
+        setpoints: Vec<Setpoint>,
+        values: Vec<f64>,
+    },
+    Router,
+}
+
+/// One transputer: its ports, its links to each neighbour, its job.
+pub struct NodeActor<S: Service> {
+    id: NodeId,
+    ports: Ports<S>,
+    /// Outlets to neighbours, indexed like `Plan::neighbours(id)`.
+    neighbours: Vec<(NodeId, Outlet<S>)>,
+    /// Wires to the plant (actuators: drive) and nothing else.
+    to_plant: Option<Outlet<S>>,
+    ready: Outlet<S>,
+    plan: Plan,
+    job: Job,
+    report: NodeReport,
+    /// Nodes this actor sent to since the last `take_sent` (bit per node id), so the inline
+    /// scheduler polls only actors that have mail.
+    sent: u64,
+    pub stopped: bool,
+}
+
+impl<S: Service> std::fmt::Debug for NodeActor<S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("NodeActor")
+            .field("id", &self.id)
+            .field("job", &self.job)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<S: Service> NodeActor<S> {
+    pub fn new(
+        isolation: &Isolation,
+        plan: &Plan,
+        id: NodeId,
+        controller: &Controller,
+        reference: &Reference,
+    ) -> Result<Self, RunError> {
+        let name = plan.actor_name(id);
+        let mut ports = Ports::<S>::new(isolation, &name)?;
+        for &from in &plan.neighbours(id) {
+            ports.listen(&plan.link_service(from, id))?;
+        }
+        ports.listen(&Plan::control_service())?;
+        let node = &plan.topology.topology.nodes[id];
+        let n = plan.dof();
+        let job = match node.role {
+            Role::Controller => Job::Controller {
+                controller: Box::new(controller.clone()),
+                reference: reference.clone(),
+                q: vec![0.0; n],
+                qd: vec![0.0; n],
+                have: vec![false; n],
+                host_reference: vec![0.0; 3 * n],
+                have_host_reference: false,
+                uses_host: plan.topology.topology.host().is_some(),
+                setpoints: vec![Setpoint::default(); n],
+                tau: vec![0.0; n],
+                cycle: 0,
+            },
+            Role::Actuator => {
+                let joint = plan
+                    .topology
+                    .actuators
+                    .iter()
+                    .position(|&a| a == id)
+                    .expect("bound actuators");
+                ports.listen(&Plan::sense_service(joint))?;
+                Job::Actuator { joint }
+            }
+            Role::Host => {
+                ports.listen(&Plan::tick_service())?;
+                Job::Host {
+                    reference: reference.clone(),
+                    setpoints: vec![Setpoint::default(); n],
+                    values: vec![0.0; 3 * n],
+                }
+            }
+            Role::Router => Job::Router,
+            Role::Adaptation => {
+                return Err(RunError(
+                    "split-controller runs are not implemented yet: the adaptation node's exchange is modeled by `xpdcs check`, not run".into(),
+                ));
+            }
+        };
+        let neighbours = plan
+            .neighbours(id)
+            .into_iter()
+            .map(|to| {
+                Ok((
+                    to,
+                    ports.outlet(&plan.link_service(id, to), &plan.actor_name(to))?,
+                ))
+            })
+            .collect::<Result<Vec<_>, RunError>>()?;
+        let to_plant = match job {
+            Job::Actuator { joint } => {
+                Some(ports.outlet(&Plan::drive_service(joint), Plan::PLANT)?)
+            }
+            _ => None,
+        };
+        let ready = ports.outlet(&plan.ready_service(id), Plan::PLANT)?;
+        let mut report = NodeReport::default();
+        report
+            .latencies
+            .samples
+            .reserve(plan.cycles as usize * (2 * n + 2));
+        Ok(NodeActor {
+            id,
+            ports,
+            neighbours,
+            to_plant,
+            ready,
+            plan: plan.clone(),
+            job,
+            report,
+            sent: 0,
+            stopped: false,
+        })
+    }
+
+    pub fn outlets_connected(&self) -> bool {
+        self.neighbours.iter().all(|(_, o)| o.connected())
+            && self.to_plant.as_ref().is_none_or(Outlet::connected)
+            && self.ready.connected()
+    }
+
+    /// Tell the plant this transputer can run: call once every outlet is connected.
+    pub fn announce_ready(&self) -> Result<(), RunError> {
+        self.ready.send(Packet::new(kind::READY, self.id as u32, 0))
+    }
+
+    /// Send a routed packet one hop along its route from here.
+    fn route(&mut self, packet: Packet) -> Result<(), RunError> {
+        let next = self
+            .plan
+            .next_hop(self.id, packet.channel as usize)
+            .expect("routes cover every channel");
+        let (_, outlet) = self
+            .neighbours
+            .iter()
+            .find(|(n, _)| *n == next)
+            .expect("next hop is a neighbour");
+        outlet.send(packet)?;
+        self.sent |= 1 << next;
+        Ok(())
+    }
+
+    /// The nodes sent to since the last call, as a bit set.
+    pub fn take_sent(&mut self) -> u64 {
+        std::mem::take(&mut self.sent)
+    }
+
+    /// A packet for channel `channel` of cycle `cycle`, stamped with its modeled times.
+    fn originate(&self, channel: usize, cycle: u64, values: &[f64]) -> Packet {
+        let mut p = Packet::new(kind::ROUTED, channel as u32, cycle).with_values(values);
+        let (sent, arrived) = self.plan.modeled(channel);
+        let t_k = cycle * self.plan.period_ns;
+        p.sent_virtual_ns = t_k + sent;
+        p.arrive_virtual_ns = t_k + arrived;
+        p
+    }
+
+    /// Handle whatever has arrived; returns whether anything did.
+    pub fn poll(&mut self) -> Result<bool, RunError> {
+        let mut inbox: [Option<Packet>; 32] = [None; 32];
+        let mut count = 0;
+        // Drain first, then act: handling may send, and sends must not interleave with
+        // the receive loop's borrow of the ports.
+        loop {
+            let mut full = false;
+            let got = self.ports.drain(|p| {
+                if count < inbox.len() {
+                    inbox[count] = Some(*p);
+                    count += 1;
+                    Ok(())
+                } else {
+                    full = true;
+                    Err(RunError("inbox overflow".into()))
+                }
+            });
+            match got {
+                Err(_) if full => {}
+                Err(e) => return Err(e),
+                Ok(_) => {}
+            }
+            for packet in inbox.iter_mut().take(count).filter_map(Option::take) {
+                self.handle(packet)?;
+            }
+            let progressed = count > 0;
+            count = 0;
+            if !full {
+                return Ok(progressed);
+            }
+        }
+    }
+
+    fn handle(&mut self, packet: Packet) -> Result<(), RunError> {
+        match packet.kind {
+            kind::STOP => {
+                self.stopped = true;
+                return Ok(());
+            }
+            kind::ROUTED => {
+                let channel = packet.channel as usize;
+                if self.plan.destination(channel) != self.id {
+                    self.report.forwarded += 1;
+                    return self.route(packet);
+                }
+                self.report.latencies.samples.push((
+                    packet.channel,
+                    wall_ns().saturating_sub(packet.sent_wall_ns),
+                ));
+            }
+            _ => {}
+        }
+        let plan = &self.plan;
+        match &mut self.job {
+            Job::Actuator { joint } => {
+                let joint = *joint;
+                match packet.kind {
+                    kind::SENSE => {
+                        let p = self.originate(
+                            plan.channel_index(Channel::State(joint)),
+                            packet.cycle,
+                            packet.values(),
+                        );
+                        self.route(p)?;
+                    }
+                    kind::ROUTED => {
+                        // A torque command: drive the motor from its modeled application time.
+                        let mut drive = Packet::new(kind::DRIVE, joint as u32, packet.cycle)
+                            .with_values(packet.values());
+                        drive.sent_virtual_ns = packet.arrive_virtual_ns;
+                        drive.arrive_virtual_ns =
+                            packet.cycle * plan.period_ns + plan.apply_ns[joint];
+                        drive.sent_wall_ns = packet.sent_wall_ns;
+                        self.to_plant
+                            .as_ref()
+                            .expect("actuators have a drive wire")
+                            .send(drive)?;
+                    }
+                    _ => {}
+                }
+            }
+            Job::Host {
+                reference,
+                setpoints,
+                values,
+            } => {
+                if packet.kind == kind::TICK {
+                    let n = setpoints.len();
+                    reference.sample(packet.cycle as f64 * plan.period(), setpoints);
+                    let mut out = [0.0; crate::messages::MAX_VALUES];
+                    for (j, s) in setpoints.iter().enumerate() {
+                        values[j] = s.position;
+                        values[n + j] = s.velocity;
+                        values[2 * n + j] = s.acceleration;
+                    }
+                    out[..3 * n].copy_from_slice(values);
+                    let p = self.originate(
+                        self.plan.channel_index(Channel::HostReference),
+                        packet.cycle,
+                        &out[..3 * n],
+                    );
+                    self.route(p)?;
+                }
+                // A host-log record needs nothing more: its latency sample above is kept.
+            }
+            Job::Controller { .. } => self.controller(packet)?,
+            Job::Router => {}
+        }
+        Ok(())
+    }
+
+    fn controller(&mut self, packet: Packet) -> Result<(), RunError> {
+        let plan = &self.plan;
+        let Job::Controller {
+            controller,
+            reference,
+            q,
+            qd,
+            have,
+            host_reference,
+            have_host_reference,
+            uses_host,
+            setpoints,
+            tau,
+            cycle,
+        } = &mut self.job
+        else {
+            unreachable!("called for the controller only");
+        };
+        match plan.channels[packet.channel as usize].0 {
+            Channel::State(j) => {
+                if packet.cycle != *cycle {
+                    return Err(RunError(format!(
+                        "controller got cycle {} while in cycle {cycle}",
+                        packet.cycle
+                    )));
+                }
+                q[j] = packet.values[0];
+                qd[j] = packet.values[1];
+                have[j] = true;
+            }
+            Channel::HostReference => {
+                host_reference.copy_from_slice(packet.values());
+                *have_host_reference = true;
+            }
+            _ => return Ok(()),
+        }
+        if !have.iter().all(|h| *h) || (*uses_host && !*have_host_reference) {
+            return Ok(());
+        }
+        let n = q.len();
+        if *uses_host {
+            for (j, s) in setpoints.iter_mut().enumerate() {
+                *s = Setpoint {
+                    position: host_reference[j],
+                    velocity: host_reference[n + j],
+                    acceleration: host_reference[2 * n + j],
+                };
+            }
+            *have_host_reference = false;
+        } else {
+            reference.sample(*cycle as f64 * plan.period(), setpoints);
+        }
+        controller.update(
+            &ControlInput {
+                q,
+                qd,
+                reference: setpoints,
+                dt: plan.period(),
+            },
+            tau,
+        );
+        let k = *cycle;
+        have.fill(false);
+        *cycle += 1;
+        let mut torques = [0.0; crate::messages::MAX_VALUES];
+        torques[..n].copy_from_slice(tau);
+        let uses_host = *uses_host;
+        for (j, torque) in torques.iter().take(n).enumerate() {
+            let p = self.originate(self.plan.channel_index(Channel::Torque(j)), k, &[*torque]);
+            self.route(p)?;
+        }
+        if uses_host {
+            let log = self.originate(self.plan.channel_index(Channel::HostLog), k, &[]);
+            self.route(log)?;
+        }
+        Ok(())
+    }
+
+    pub fn wait(&self, timeout: Duration) -> Result<(), RunError> {
+        self.ports.wait(timeout)
+    }
+
+    pub fn into_report(self) -> NodeReport {
+        self.report
+    }
+}
+
+/// Per-cycle records of the plant: what the summary and the log are made of.
+#[derive(Debug, Clone, Default)]
+pub struct PlantRecord {
+    /// Per cycle: true q, measured q, reference q, commanded and applied torque (n each).
+    pub true_q: Vec<f64>,
+    pub true_qd: Vec<f64>,
+    pub reference: Vec<f64>,
+    pub commanded: Vec<f64>,
+    pub applied: Vec<f64>,
+    pub late_commands: u64,
+    /// Realtime pacing: release jitter per cycle (ns, actual minus deadline) and overruns.
+    pub jitter_ns: Vec<i64>,
+    pub overruns: u64,
+    /// Wall latency of the drive wire and whole sample-to-command loop, per command.
+    pub loop_latency_ns: Vec<u64>,
+}
+
+/// The arm and the clock: releases each cycle by sampling every joint, waits for every
+/// joint's command of that cycle, schedules it at its modeled time, and advances.
+pub struct PlantActor<S: Service> {
+    ports: Ports<S>,
+    sense: Vec<Outlet<S>>,
+    tick: Option<Outlet<S>>,
+    control: Outlet<S>,
+    control_receivers: usize,
+    plant: Plant,
+    plan: Plan,
+    reference: Reference,
+    setpoints: Vec<Setpoint>,
+    error: Vec<f64>,
+    pub norms: ErrorNorms,
+    pub record: PlantRecord,
+    got: Vec<bool>,
+    ready: Vec<bool>,
+    cycle: u64,
+}
+
+impl<S: Service> std::fmt::Debug for PlantActor<S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PlantActor")
+            .field("cycle", &self.cycle)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<S: Service> PlantActor<S> {
+    pub fn new(
+        isolation: &Isolation,
+        plan: &Plan,
+        plant: Plant,
+        reference: &Reference,
+    ) -> Result<Self, RunError> {
+        let mut ports = Ports::<S>::new(isolation, Plan::PLANT)?;
+        let n = plan.dof();
+        for j in 0..n {
+            ports.listen(&Plan::drive_service(j))?;
+        }
+        for node in 0..plan.topology.topology.nodes.len() {
+            ports.listen(&plan.ready_service(node))?;
+        }
+        let sense = (0..n)
+            .map(|j| {
+                ports.outlet(
+                    &Plan::sense_service(j),
+                    &plan.actor_name(plan.topology.actuators[j]),
+                )
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let tick = match plan.topology.topology.host() {
+            Some(h) => Some(ports.outlet(&Plan::tick_service(), &plan.actor_name(h))?),
+            None => None,
+        };
+        // One broadcast service stops everyone; its notifier wakes the controller, and the
+        // STOP loop below wakes the rest through their own links' traffic or timeouts.
+        let control = ports.outlet(
+            &Plan::control_service(),
+            &plan.actor_name(plan.topology.topology.controller()),
+        )?;
+        let cycles = plan.cycles as usize;
+        let record = PlantRecord {
+            true_q: Vec::with_capacity(cycles * n),
+            true_qd: Vec::with_capacity(cycles * n),
+            reference: Vec::with_capacity(cycles * n),
+            commanded: Vec::with_capacity(cycles * n),
+            applied: Vec::with_capacity(cycles * n),
+            jitter_ns: Vec::with_capacity(cycles),
+            loop_latency_ns: Vec::with_capacity(cycles * n),
+            ..PlantRecord::default()
+        };
+        Ok(PlantActor {
+            ports,
+            sense,
+            tick,
+            control,
+            control_receivers: plan.topology.topology.nodes.len(),
+            plant,
+            plan: plan.clone(),
+            reference: reference.clone(),
+            setpoints: vec![Setpoint::default(); n],
+            error: vec![0.0; n],
+            norms: ErrorNorms::new(n),
+            record,
+            got: vec![false; n],
+            ready: vec![false; plan.topology.topology.nodes.len()],
+            cycle: 0,
+        })
+    }
+
+    pub fn outlets_connected(&self) -> bool {
+        self.sense.iter().all(Outlet::connected)
+            && self.tick.as_ref().is_none_or(Outlet::connected)
+            && self.control.connected()
+    }
+
+    pub fn cycle(&self) -> u64 {
+        self.cycle
+    }
+
+    /// Whether every transputer has announced itself (handshake before cycle 0).
+    pub fn all_ready(&mut self) -> Result<bool, RunError> {
+        self.poll()?;
+        Ok(self.ready.iter().all(|r| *r) && self.outlets_connected())
+    }
+
+    /// Names of the transputers that have not announced themselves.
+    pub fn not_ready(&self) -> Vec<String> {
+        (0..self.ready.len())
+            .filter(|&i| !self.ready[i])
+            .map(|i| self.plan.actor_name(i))
+            .collect()
+    }
+
+    /// Sample every joint at t_k and release the cycle.
+    pub fn release(&mut self) -> Result<(), RunError> {
+        let k = self.cycle;
+        let t = k as f64 * self.plan.period();
+        let n = self.plan.dof();
+        self.reference.sample(t, &mut self.setpoints);
+        for j in 0..n {
+            self.error[j] = self.plant.true_position()[j] - self.setpoints[j].position;
+        }
+        self.norms.add(&self.error, self.plan.period());
+        let r = &mut self.record;
+        r.true_q.extend_from_slice(self.plant.true_position());
+        r.true_qd.extend_from_slice(self.plant.true_velocity());
+        r.reference
+            .extend(self.setpoints.iter().map(|s| s.position));
+        for j in 0..n {
+            let (q, qd) = self.plant.sample(j);
+            let mut p = Packet::new(kind::SENSE, j as u32, k).with_values(&[q, qd]);
+            p.sent_virtual_ns = k * self.plan.period_ns;
+            p.arrive_virtual_ns = p.sent_virtual_ns;
+            self.sense[j].send(p)?;
+        }
+        if let Some(tick) = &self.tick {
+            tick.send(Packet::new(kind::TICK, 0, k))?;
+        }
+        Ok(())
+    }
+
+    /// Take the commands that have arrived; true once every joint's command of the cycle is in.
+    pub fn poll(&mut self) -> Result<bool, RunError> {
+        let (plant, got, record, plan, cycle) = (
+            &mut self.plant,
+            &mut self.got,
+            &mut self.record,
+            &self.plan,
+            self.cycle,
+        );
+        let ready = &mut self.ready;
+        self.ports.drain(|p| {
+            if p.kind == kind::READY {
+                ready[p.channel as usize] = true;
+                return Ok(());
+            }
+            if p.kind != kind::DRIVE {
+                return Ok(());
+            }
+            if p.cycle != cycle {
+                return Err(RunError(format!(
+                    "command of cycle {} arrived in cycle {cycle}",
+                    p.cycle
+                )));
+            }
+            let j = p.channel as usize;
+            got[j] = true;
+            let at = p.arrive_virtual_ns as f64 * 1e-9;
+            if p.arrive_virtual_ns > (cycle + 1) * plan.period_ns {
+                record.late_commands += 1;
+            }
+            plant.command(j, p.values[0], at);
+            record
+                .loop_latency_ns
+                .push(wall_ns().saturating_sub(p.sent_wall_ns));
+            Ok(())
+        })?;
+        Ok(self.got.iter().all(|g| *g))
+    }
+
+    /// Advance the arm to the next control instant.
+    pub fn finish_cycle(&mut self) {
+        self.plant.advance_period();
+        self.record
+            .commanded
+            .extend_from_slice(self.plant.commanded_torque());
+        self.record
+            .applied
+            .extend_from_slice(self.plant.applied_torque());
+        self.got.fill(false);
+        self.cycle += 1;
+    }
+
+    pub fn wait(&self, timeout: Duration) -> Result<(), RunError> {
+        self.ports.wait(timeout)
+    }
+
+    /// Tell every actor to return.
+    pub fn stop(&self) -> Result<(), RunError> {
+        let _ = self.control_receivers;
+        self.control.send(Packet::new(kind::STOP, 0, self.cycle))
+    }
+
+    /// Which joints' commands are missing in this cycle (for a clear error).
+    pub fn missing(&self) -> Vec<usize> {
+        (0..self.got.len()).filter(|&j| !self.got[j]).collect()
+    }
+
+    /// Realtime pacing: sleep to the cycle's absolute deadline and record the jitter.
+    pub fn pace(&mut self, start: Instant) {
+        let deadline = start + Duration::from_nanos(self.cycle * self.plan.period_ns);
+        let now = Instant::now();
+        if deadline > now {
+            std::thread::sleep(deadline - now);
+        }
+        let late = Instant::now()
+            .saturating_duration_since(deadline)
+            .as_nanos() as i64;
+        self.record.jitter_ns.push(late);
+    }
+
+    /// Realtime pacing: a cycle whose commands came in after the next deadline overran.
+    pub fn check_overrun(&mut self, start: Instant) {
+        let next = start + Duration::from_nanos((self.cycle + 1) * self.plan.period_ns);
+        if Instant::now() > next {
+            self.record.overruns += 1;
+        }
+    }
+}

@@ -1,0 +1,80 @@
+//! The one payload every service carries: a fixed-size packet, `#[repr(C)]` and zero-copy.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Values one packet carries: enough for a 6-DoF host reference (18) or the estimates of
+/// a two-link ANLCT (12).
+pub const MAX_VALUES: usize = 24;
+
+/// What a packet is, besides a routed logical channel.
+pub mod kind {
+    /// A logical channel of the topology; `channel` indexes the plan's channel list.
+    pub const ROUTED: u32 = 0;
+    /// The plant's sample of one joint, to its actuator (a wire, not a link).
+    pub const SENSE: u32 = 1;
+    /// An actuator's torque for the plant, with its apply time.
+    pub const DRIVE: u32 = 2;
+    /// The clock's cycle release to the host.
+    pub const TICK: u32 = 3;
+    /// End of run: every actor returns.
+    pub const STOP: u32 = 4;
+    /// A transputer's ports are connected: the handshake before cycle 0.
+    pub const READY: u32 = 5;
+}
+
+/// A message between actors. Times are virtual (the model's) except `sent_wall_ns`, the
+/// sender's wall clock for measured latency.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("xpdcs::Packet")]
+#[repr(C)]
+pub struct Packet {
+    pub cycle: u64,
+    pub kind: u32,
+    /// Channel index (routed) or joint index (sense, drive).
+    pub channel: u32,
+    /// Virtual send time and the modeled arrival (or, for DRIVE, application) time, ns.
+    pub sent_virtual_ns: u64,
+    pub arrive_virtual_ns: u64,
+    /// Wall clock at the original send, ns since the Unix epoch.
+    pub sent_wall_ns: u64,
+    pub len: u32,
+    pub _pad: u32,
+    pub values: [f64; MAX_VALUES],
+}
+
+impl Packet {
+    pub fn new(kind: u32, channel: u32, cycle: u64) -> Self {
+        Packet {
+            cycle,
+            kind,
+            channel,
+            sent_virtual_ns: 0,
+            arrive_virtual_ns: 0,
+            sent_wall_ns: wall_ns(),
+            len: 0,
+            _pad: 0,
+            values: [0.0; MAX_VALUES],
+        }
+    }
+
+    pub fn with_values(mut self, values: &[f64]) -> Self {
+        assert!(
+            values.len() <= MAX_VALUES,
+            "a packet holds {MAX_VALUES} values"
+        );
+        self.values[..values.len()].copy_from_slice(values);
+        self.len = values.len() as u32;
+        self
+    }
+
+    pub fn values(&self) -> &[f64] {
+        &self.values[..self.len as usize]
+    }
+}
+
+/// Wall clock in ns since the Unix epoch: comparable across processes on one machine.
+pub fn wall_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}

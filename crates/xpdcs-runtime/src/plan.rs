@@ -1,0 +1,128 @@
+//! What every actor knows before the run, like the program loaded into a transputer: the
+//! network, the route of every channel, and the modeled timeline of a cycle.
+
+use xpdcs_topology::{BoundTopology, Channel, CycleTiming, NodeId, Route, Workload};
+
+/// The wiring and timing of one run. Cloned into every actor; immutable.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    pub topology: BoundTopology,
+    pub channels: Vec<(Channel, NodeId, NodeId)>,
+    pub routes: Vec<Route>,
+    pub timing: CycleTiming,
+    pub period_ns: u64,
+    /// Per channel: modeled (sent, arrived) offsets from t_k, ns.
+    modeled_ns: Vec<(u64, u64)>,
+    /// Per joint: when its command is applied, ns from t_k.
+    pub apply_ns: Vec<u64>,
+    /// next_hop[node][channel]
+    next: Vec<Vec<Option<NodeId>>>,
+    pub cycles: u64,
+}
+
+fn ns(seconds: f64) -> u64 {
+    (seconds * 1e9).round().max(0.0) as u64
+}
+
+impl Plan {
+    pub const PLANT: &'static str = "plant";
+
+    pub fn new(topology: BoundTopology, workload: &Workload, duration_s: f64) -> Plan {
+        let channels = topology.channels();
+        let routes = topology.routes();
+        let timing = topology.cycle_timing(workload);
+        let period_ns = ns(topology.topology.period());
+        let modeled_ns = channels
+            .iter()
+            .map(|(c, _, _)| {
+                let m = timing.message(*c).expect("every channel is timed");
+                (ns(m.sent), ns(m.arrived))
+            })
+            .collect();
+        let nodes = topology.topology.nodes.len();
+        let mut next = vec![vec![None; channels.len()]; nodes];
+        for (i, route) in routes.iter().enumerate() {
+            for hop in &route.hops {
+                next[hop.from][i] = Some(hop.to);
+            }
+        }
+        let apply_ns = timing.apply.iter().map(|a| ns(*a)).collect();
+        let cycles = (duration_s * topology.topology.rate_hz).round() as u64;
+        Plan {
+            topology,
+            channels,
+            routes,
+            timing,
+            period_ns,
+            modeled_ns,
+            apply_ns,
+            next,
+            cycles,
+        }
+    }
+
+    pub fn dof(&self) -> usize {
+        self.topology.actuators.len()
+    }
+
+    pub fn period(&self) -> f64 {
+        self.period_ns as f64 * 1e-9
+    }
+
+    pub fn channel_index(&self, c: Channel) -> usize {
+        self.channels
+            .iter()
+            .position(|(x, _, _)| *x == c)
+            .expect("the plan has every channel")
+    }
+
+    pub fn destination(&self, channel: usize) -> NodeId {
+        self.channels[channel].2
+    }
+
+    pub fn next_hop(&self, node: NodeId, channel: usize) -> Option<NodeId> {
+        self.next[node][channel]
+    }
+
+    pub fn modeled(&self, channel: usize) -> (u64, u64) {
+        self.modeled_ns[channel]
+    }
+
+    pub fn neighbours(&self, node: NodeId) -> Vec<NodeId> {
+        self.topology
+            .topology
+            .neighbours(node)
+            .map(|(_, n)| n)
+            .collect()
+    }
+
+    pub fn actor_name(&self, node: NodeId) -> String {
+        format!("node/{}", self.topology.topology.nodes[node].name)
+    }
+
+    /// The service of the link direction from `from` to `to`.
+    pub fn link_service(&self, from: NodeId, to: NodeId) -> String {
+        let t = &self.topology.topology;
+        format!("link/{}/{}", t.nodes[from].name, t.nodes[to].name)
+    }
+
+    pub fn sense_service(joint: usize) -> String {
+        format!("wire/sense{joint}")
+    }
+
+    pub fn drive_service(joint: usize) -> String {
+        format!("wire/drive{joint}")
+    }
+
+    pub fn ready_service(&self, node: NodeId) -> String {
+        format!("wire/ready/{}", self.topology.topology.nodes[node].name)
+    }
+
+    pub fn tick_service() -> String {
+        "wire/tick".into()
+    }
+
+    pub fn control_service() -> String {
+        "control".into()
+    }
+}

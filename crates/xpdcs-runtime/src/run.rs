@@ -1,0 +1,324 @@
+//! Running an experiment on a topology: build the actors, handshake, step the lockstep,
+//! and summarize.
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::{Service, local};
+use xpdcs_plant::Plant;
+use xpdcs_topology::{BoundTopology, Workload};
+
+use crate::RunError;
+use crate::actors::{NodeActor, NodeReport, PlantActor, PlantRecord};
+use crate::config::Experiment;
+use crate::plan::Plan;
+use crate::summary::Summary;
+use crate::transport::Isolation;
+
+/// How actors are mapped onto the host.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IsolationMode {
+    /// Every actor stepped in a fixed order on one thread (iceoryx2 local services).
+    Inline,
+    /// A thread per actor, each with its own node, woken by iceoryx2 events.
+    Thread,
+}
+
+impl IsolationMode {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            IsolationMode::Inline => "inline",
+            IsolationMode::Thread => "thread",
+        }
+    }
+}
+
+/// How the clock releases cycles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pacing {
+    /// As fast as the host allows.
+    Fast,
+    /// Absolute-deadline sleeps at the topology's rate.
+    Realtime,
+}
+
+impl Pacing {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Pacing::Fast => "fast",
+            Pacing::Realtime => "realtime",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunOptions {
+    pub isolation: IsolationMode,
+    pub pacing: Pacing,
+    /// Overrides the experiment's duration.
+    pub duration_s: Option<f64>,
+}
+
+/// Everything a run produced.
+#[derive(Debug)]
+pub struct RunOutcome {
+    pub summary: Summary,
+    pub record: PlantRecord,
+    pub plan: Plan,
+    pub reports: Vec<NodeReport>,
+}
+
+/// How long an actor may stay silent before the run is declared stuck.
+const STALL: Duration = Duration::from_secs(10);
+/// Idle actors re-check for a STOP this often.
+const IDLE: Duration = Duration::from_millis(20);
+
+/// The workload the timing model charges the controller for.
+pub fn workload(experiment: &Experiment) -> Workload {
+    let c = &experiment.controller;
+    let adaptation = c.adaptation_flops();
+    Workload {
+        dof: c.dof(),
+        control_flops: c.flops() - adaptation,
+        adaptation_flops: adaptation,
+        estimate_values: c.estimate_count(),
+    }
+}
+
+pub fn run(
+    topology: BoundTopology,
+    experiment: &Experiment,
+    options: RunOptions,
+) -> Result<RunOutcome, RunError> {
+    let duration = options.duration_s.unwrap_or(experiment.duration_s);
+    let plan = Plan::new(topology, &workload(experiment), duration);
+    let isolation = Isolation {
+        wake: options.isolation != IsolationMode::Inline,
+        ..Isolation::unique()
+    };
+    let started = Instant::now();
+    let result = match options.isolation {
+        IsolationMode::Inline => inline(&isolation, &plan, experiment, options.pacing),
+        IsolationMode::Thread => threaded(&isolation, &plan, experiment, options.pacing),
+    };
+    isolation.remove();
+    let (record, norms, reports) = result?;
+    let wall = started.elapsed().as_secs_f64();
+    let summary = Summary::new(
+        &plan, experiment, &options, &record, &norms, &reports, wall, duration,
+    );
+    Ok(RunOutcome {
+        summary,
+        record,
+        plan,
+        reports,
+    })
+}
+
+type Finished = (PlantRecord, xpdcs_control::ErrorNorms, Vec<NodeReport>);
+
+fn new_plant(experiment: &Experiment, plan: &Plan) -> Result<Plant, RunError> {
+    Plant::new(
+        &experiment.robot,
+        &experiment.plant,
+        plan.topology.topology.rate_hz,
+    )
+    .map_err(|e| RunError(e.to_string()))
+}
+
+fn node_actor<S: Service>(
+    isolation: &Isolation,
+    plan: &Plan,
+    id: usize,
+    experiment: &Experiment,
+) -> Result<NodeActor<S>, RunError> {
+    NodeActor::new(
+        isolation,
+        plan,
+        id,
+        &experiment.controller,
+        &experiment.reference,
+    )
+}
+
+/// One thread: the plant releases a cycle, then every transputer is polled in a fixed order
+/// until the plant holds every command.
+fn inline(
+    isolation: &Isolation,
+    plan: &Plan,
+    experiment: &Experiment,
+    pacing: Pacing,
+) -> Result<Finished, RunError> {
+    let mut plant = PlantActor::<local::Service>::new(
+        isolation,
+        plan,
+        new_plant(experiment, plan)?,
+        &experiment.reference,
+    )?;
+    let mut nodes = (0..plan.topology.topology.nodes.len())
+        .map(|id| node_actor::<local::Service>(isolation, plan, id, experiment))
+        .collect::<Result<Vec<_>, _>>()?;
+    for n in &nodes {
+        if !n.outlets_connected() {
+            return Err(RunError("inline actors failed to connect".into()));
+        }
+        n.announce_ready()?;
+    }
+    if !plant.all_ready()? {
+        return Err(RunError(format!(
+            "not ready: {}",
+            plant.not_ready().join(", ")
+        )));
+    }
+    if nodes.len() > 64 {
+        return Err(RunError(
+            "inline stepping supports at most 64 transputers".into(),
+        ));
+    }
+    // The plant's samples (and the host's tick) start every cycle.
+    let t = &plan.topology.topology;
+    let first_mail = plan
+        .topology
+        .actuators
+        .iter()
+        .chain(t.host().iter())
+        .fold(0u64, |m, &id| m | 1 << id);
+    let start = Instant::now();
+    for _ in 0..plan.cycles {
+        if pacing == Pacing::Realtime {
+            plant.pace(start);
+        }
+        plant.release()?;
+        // A worklist of actors with mail, lowest id first: deterministic, and no empty polls.
+        let mut mail: u64 = first_mail;
+        while mail != 0 {
+            let id = mail.trailing_zeros() as usize;
+            mail &= mail - 1;
+            nodes[id].poll()?;
+            mail |= nodes[id].take_sent();
+        }
+        if !plant.poll()? {
+            return Err(stuck(&plant, plan));
+        }
+        if pacing == Pacing::Realtime {
+            plant.check_overrun(start);
+        }
+        plant.finish_cycle();
+    }
+    plant.stop()?;
+    let reports = nodes.into_iter().map(NodeActor::into_report).collect();
+    Ok((plant.record.clone(), plant.norms.clone(), reports))
+}
+
+fn stuck<S: Service>(plant: &PlantActor<S>, plan: &Plan) -> RunError {
+    let joints: Vec<String> = plant
+        .missing()
+        .iter()
+        .map(|j| plan.actor_name(plan.topology.actuators[*j]))
+        .collect();
+    RunError(format!(
+        "cycle {}: no command reached the plant from {}",
+        plant.cycle(),
+        joints.join(", ")
+    ))
+}
+
+/// A thread per transputer; the plant (and clock) on the calling thread.
+fn threaded(
+    isolation: &Isolation,
+    plan: &Plan,
+    experiment: &Experiment,
+    pacing: Pacing,
+) -> Result<Finished, RunError> {
+    let mut plant = PlantActor::<local::Service>::new(
+        isolation,
+        plan,
+        new_plant(experiment, plan)?,
+        &experiment.reference,
+    )?;
+    let handles: Vec<_> = (0..plan.topology.topology.nodes.len())
+        .map(|id| {
+            let (isolation, plan, experiment) =
+                (isolation.clone(), plan.clone(), experiment.clone());
+            std::thread::Builder::new()
+                .name(plan.actor_name(id))
+                .spawn(move || -> Result<NodeReport, RunError> {
+                    // ipc/local ports are not Send: each actor builds its own node here.
+                    let mut actor =
+                        node_actor::<local::Service>(&isolation, &plan, id, &experiment)?;
+                    let connect_by = Instant::now() + STALL;
+                    while !actor.outlets_connected() {
+                        if Instant::now() > connect_by {
+                            return Err(RunError(format!(
+                                "{}: its neighbours never connected",
+                                plan.actor_name(id)
+                            )));
+                        }
+                        std::thread::sleep(Duration::from_millis(1));
+                    }
+                    actor.announce_ready()?;
+                    let mut idle_since = Instant::now();
+                    while !actor.stopped {
+                        actor.wait(IDLE)?;
+                        if actor.poll()? {
+                            idle_since = Instant::now();
+                        } else if idle_since.elapsed() > STALL {
+                            return Err(RunError(format!(
+                                "{}: no traffic for {STALL:?}",
+                                plan.actor_name(id)
+                            )));
+                        }
+                    }
+                    Ok(actor.into_report())
+                })
+                .map_err(|e| RunError(format!("cannot start a thread: {e}")))
+        })
+        .collect::<Result<_, _>>()?;
+    let lockstep = (|| -> Result<(), RunError> {
+        let ready_by = Instant::now() + STALL;
+        while !plant.all_ready()? {
+            if Instant::now() > ready_by {
+                return Err(RunError(format!(
+                    "not ready after {STALL:?}: {}",
+                    plant.not_ready().join(", ")
+                )));
+            }
+            plant.wait(Duration::from_millis(5))?;
+        }
+        let start = Instant::now();
+        for _ in 0..plan.cycles {
+            if pacing == Pacing::Realtime {
+                plant.pace(start);
+            }
+            plant.release()?;
+            let since = Instant::now();
+            while !plant.poll()? {
+                if since.elapsed() > STALL {
+                    return Err(stuck(&plant, plan));
+                }
+                plant.wait(IDLE)?;
+            }
+            if pacing == Pacing::Realtime {
+                plant.check_overrun(start);
+            }
+            plant.finish_cycle();
+        }
+        Ok(())
+    })();
+    // Stop the actors whatever happened, then report the first failure, theirs first.
+    let stopped = plant.stop();
+    let mut reports = Vec::new();
+    let mut failure = None;
+    for h in handles {
+        match h.join() {
+            Ok(Ok(r)) => reports.push(r),
+            Ok(Err(e)) => failure = failure.or(Some(e)),
+            Err(_) => failure = failure.or(Some(RunError("an actor thread panicked".into()))),
+        }
+    }
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    lockstep?;
+    stopped?;
+    Ok((plant.record.clone(), plant.norms.clone(), reports))
+}

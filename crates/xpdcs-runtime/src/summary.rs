@@ -1,0 +1,230 @@
+//! The end-of-run summary: tracking per joint, latency per channel, the schedule.
+
+use serde::Serialize;
+use xpdcs_control::ErrorNorms;
+
+use crate::actors::{NodeReport, PlantRecord};
+use crate::config::Experiment;
+use crate::plan::Plan;
+use crate::run::RunOptions;
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct JointSummary {
+    pub name: String,
+    /// Eq. 11 of the paper exactly as printed: (1/t) (integral of e^2 dt)^(1/2), rad.
+    pub l2_paper: f64,
+    /// Root mean square error, rad.
+    pub rms: f64,
+    pub max_abs: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LatencySummary {
+    pub channel: String,
+    pub messages: usize,
+    /// The timing model's latency, s.
+    pub modeled_s: f64,
+    /// Wall clock through iceoryx2, s.
+    pub measured_p50_s: f64,
+    pub measured_p99_s: f64,
+    pub measured_max_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    pub topology: String,
+    pub robot: String,
+    pub law: String,
+    pub isolation: String,
+    pub pacing: String,
+    pub duration_s: f64,
+    pub cycles: u64,
+    pub rate_hz: f64,
+    pub joints: Vec<JointSummary>,
+    pub channels: Vec<LatencySummary>,
+    /// Commands the model lands after the next sample (per command).
+    pub late_commands: u64,
+    /// Realtime pacing: cycles whose commands came in after the next deadline.
+    pub overruns: u64,
+    /// Realtime pacing: release jitter (wake-up minus deadline), s.
+    pub jitter_p50_s: Option<f64>,
+    pub jitter_p99_s: Option<f64>,
+    pub jitter_max_s: Option<f64>,
+    /// Modeled slack of a cycle to its period, s (negative: commands land late).
+    pub slack_s: f64,
+    pub wall_s: f64,
+    /// Simulated seconds per wall second.
+    pub realtime_factor: f64,
+}
+
+/// The p-quantile (0..1) of sorted values, nearest rank.
+pub fn quantile(sorted: &[u64], p: f64) -> u64 {
+    if sorted.is_empty() {
+        return 0;
+    }
+    let rank = ((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[rank - 1]
+}
+
+impl Summary {
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        plan: &Plan,
+        experiment: &Experiment,
+        options: &RunOptions,
+        record: &PlantRecord,
+        norms: &ErrorNorms,
+        reports: &[NodeReport],
+        wall_s: f64,
+        duration_s: f64,
+    ) -> Summary {
+        let joints = experiment
+            .robot
+            .joints
+            .iter()
+            .enumerate()
+            .map(|(j, joint)| JointSummary {
+                name: joint.name.clone(),
+                l2_paper: norms.l2_paper(j),
+                rms: norms.rms(j),
+                max_abs: norms.max_abs(j),
+            })
+            .collect();
+        let channels = plan
+            .channels
+            .iter()
+            .enumerate()
+            .map(|(i, (c, _, _))| {
+                let mut samples: Vec<u64> = reports
+                    .iter()
+                    .flat_map(|r| r.latencies.samples.iter())
+                    .filter(|(ch, _)| *ch as usize == i)
+                    .map(|(_, ns)| *ns)
+                    .collect();
+                samples.sort_unstable();
+                let (sent, arrived) = plan.modeled(i);
+                LatencySummary {
+                    channel: c.label(),
+                    messages: samples.len(),
+                    modeled_s: (arrived - sent) as f64 * 1e-9,
+                    measured_p50_s: quantile(&samples, 0.5) as f64 * 1e-9,
+                    measured_p99_s: quantile(&samples, 0.99) as f64 * 1e-9,
+                    measured_max_s: samples.last().copied().unwrap_or(0) as f64 * 1e-9,
+                }
+            })
+            .collect();
+        let mut jitter: Vec<u64> = record
+            .jitter_ns
+            .iter()
+            .map(|j| (*j).max(0) as u64)
+            .collect();
+        jitter.sort_unstable();
+        let jitter_at = |p: f64| (!jitter.is_empty()).then(|| quantile(&jitter, p) as f64 * 1e-9);
+        Summary {
+            topology: plan.topology.topology.name.clone(),
+            robot: experiment.robot.name.clone(),
+            law: experiment.controller.kind().as_str().into(),
+            isolation: options.isolation.as_str().into(),
+            pacing: options.pacing.as_str().into(),
+            duration_s,
+            cycles: plan.cycles,
+            rate_hz: plan.topology.topology.rate_hz,
+            joints,
+            channels,
+            late_commands: record.late_commands,
+            overruns: record.overruns,
+            jitter_p50_s: jitter_at(0.5),
+            jitter_p99_s: jitter_at(0.99),
+            jitter_max_s: jitter.last().map(|j| *j as f64 * 1e-9),
+            slack_s: plan.timing.slack(),
+            wall_s,
+            realtime_factor: if wall_s > 0.0 {
+                duration_s / wall_s
+            } else {
+                0.0
+            },
+        }
+    }
+
+    /// The summary as a person reads it.
+    pub fn to_text(&self) -> String {
+        use std::fmt::Write as _;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "{} on '{}' ({} joints), {} over {:.1} s: {} cycles at {} Hz, {} isolation, {} pacing",
+            self.law,
+            self.topology,
+            self.joints.len(),
+            self.robot,
+            self.duration_s,
+            self.cycles,
+            self.rate_hz,
+            self.isolation,
+            self.pacing
+        );
+        let _ = writeln!(
+            s,
+            "\ntracking error (rad)          L2 eq. 11 as printed         RMS      max |e|"
+        );
+        for j in &self.joints {
+            let _ = writeln!(
+                s,
+                "  {:<26} {:>22.6e} {:>12.6e} {:>12.6e}",
+                j.name, j.l2_paper, j.rms, j.max_abs
+            );
+        }
+        let _ = writeln!(
+            s,
+            "\nlatency per channel (us)   messages   modeled   measured p50      p99      max"
+        );
+        for c in &self.channels {
+            let _ = writeln!(
+                s,
+                "  {:<24} {:>8} {:>9.1} {:>14.1} {:>8.1} {:>8.1}",
+                c.channel,
+                c.messages,
+                c.modeled_s * 1e6,
+                c.measured_p50_s * 1e6,
+                c.measured_p99_s * 1e6,
+                c.measured_max_s * 1e6
+            );
+        }
+        let _ = writeln!(
+            s,
+            "\nschedule: modeled slack {:.1} us per cycle; {} late commands; {} overruns",
+            self.slack_s * 1e6,
+            self.late_commands,
+            self.overruns
+        );
+        if let (Some(p50), Some(p99), Some(max)) =
+            (self.jitter_p50_s, self.jitter_p99_s, self.jitter_max_s)
+        {
+            let _ = writeln!(
+                s,
+                "release jitter: p50 {:.1} us, p99 {:.1} us, max {:.1} us",
+                p50 * 1e6,
+                p99 * 1e6,
+                max * 1e6
+            );
+        }
+        let _ = writeln!(
+            s,
+            "wall time {:.3} s, {:.1} simulated seconds per wall second",
+            self.wall_s, self.realtime_factor
+        );
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn quantiles_use_nearest_rank() {
+        let v: Vec<u64> = (1..=100).collect();
+        assert_eq!(super::quantile(&v, 0.5), 50);
+        assert_eq!(super::quantile(&v, 0.99), 99);
+        assert_eq!(super::quantile(&[7], 0.99), 7);
+        assert_eq!(super::quantile(&[], 0.5), 0);
+    }
+}

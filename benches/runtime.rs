@@ -1,7 +1,9 @@
 //! Whole-cycle throughput of a run (NLCT on the paper's star, figure 4) per isolation mode,
 //! with the rapier plant and with the RK4 oracle; and the measured one-way latency of one
-//! iceoryx2 hop. `cargo bench --bench runtime`: criterion times one simulated second; the
-//! lines printed first give simulated seconds per wall second and the latency percentiles.
+//! iceoryx2 hop. `cargo bench --bench runtime`: criterion times one simulated second in
+//! process; the lines printed first give simulated seconds per wall second and the latency
+//! percentiles, including process isolation (through the xpdcs binary, which is built by
+//! `cargo build --release` first).
 
 use std::path::{Path, PathBuf};
 
@@ -22,6 +24,7 @@ fn once(e: &Experiment, isolation: IsolationMode, seconds: f64) -> xpdcs_runtime
         isolation,
         pacing: Pacing::Fast,
         duration_s: Some(seconds),
+        launcher: None,
     };
     xpdcs_runtime::run(t.bind(&names).unwrap(), e, options)
         .unwrap()
@@ -57,6 +60,31 @@ fn runtime(c: &mut Criterion) {
         }
     }
     group.finish();
+    let exe = repo("target/release/xpdcs");
+    if exe.exists() {
+        let out = std::process::Command::new(&exe)
+            .args([
+                "run",
+                "topologies/star.toml",
+                "--controller",
+                "nlct",
+                "--duration",
+                "10",
+                "--isolation",
+                "process",
+                "--json",
+            ])
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .unwrap();
+        let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        println!(
+            "rapier/process: {:.1} simulated s per wall s; one hop (state0) p50 {:.1} us, p99 {:.1} us",
+            doc["realtime_factor"].as_f64().unwrap(),
+            doc["channels"][0]["measured_p50_s"].as_f64().unwrap() * 1e6,
+            doc["channels"][0]["measured_p99_s"].as_f64().unwrap() * 1e6
+        );
+    }
 }
 
 criterion_group!(benches, runtime);

@@ -36,6 +36,9 @@ enum Command {
     /// Prints per-joint tracking (the paper's eq. 11 L2, RMS, max), per-channel latency
     /// (modeled and measured), late commands, overruns and the real-time factor.
     Run(commands::run::RunArgs),
+    /// One transputer of a process-isolated run; `xpdcs run --isolation process` starts these.
+    #[command(hide = true)]
+    Node(commands::run::NodeArgs),
 }
 
 fn main() -> ExitCode {
@@ -44,6 +47,7 @@ fn main() -> ExitCode {
         Command::Model(args) => commands::model::run(&args),
         Command::Check(args) => commands::check::run(&args),
         Command::Run(args) => commands::run::run(&args),
+        Command::Node(args) => commands::run::node(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

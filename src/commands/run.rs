@@ -16,6 +16,8 @@ pub enum IsolationArg {
     Inline,
     /// A thread per actor.
     Thread,
+    /// An OS process per transputer (`xpdcs node`), supervised by this one.
+    Process,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -56,6 +58,107 @@ pub struct RunArgs {
 
 const DEFAULT_CONFIG: &str = "configs/fig4.toml";
 
+/// This binary as `xpdcs node` with the arguments that rebuild this run's experiment.
+fn launcher(args: &RunArgs, config: &Path) -> Result<xpdcs_runtime::Launcher, CliError> {
+    let program = std::env::current_exe().map_err(|e| {
+        CliError::Run(format!(
+            "cannot find this program to start transputers: {e}"
+        ))
+    })?;
+    let mut node = vec![
+        "node".to_string(),
+        "--topology".into(),
+        args.topology.display().to_string(),
+        "--config".into(),
+        config.display().to_string(),
+    ];
+    if let Some(d) = args.duration {
+        node.extend(["--duration".into(), d.to_string()]);
+    }
+    if let Some(r) = &args.robot {
+        node.extend(["--robot".into(), r.display().to_string()]);
+    }
+    if let Some(l) = args.controller {
+        node.extend([
+            "--controller".into(),
+            l.to_possible_value()
+                .expect("every law has a name")
+                .get_name()
+                .to_string(),
+        ]);
+    }
+    Ok(xpdcs_runtime::Launcher {
+        program,
+        args: node,
+    })
+}
+
+/// `xpdcs node`: one transputer of a process-isolated run (started by `xpdcs run`).
+#[derive(Debug, Args)]
+pub struct NodeArgs {
+    #[arg(long)]
+    pub topology: PathBuf,
+    #[arg(long)]
+    pub config: PathBuf,
+    #[arg(long)]
+    pub duration: Option<f64>,
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    #[arg(long, value_enum)]
+    pub controller: Option<LawArg>,
+    /// The transputer to run (a node name of the topology).
+    #[arg(long)]
+    pub node: String,
+    /// The run's iceoryx2 prefix and root directory, as the launcher made them.
+    #[arg(long)]
+    pub prefix: String,
+    #[arg(long)]
+    pub root: PathBuf,
+}
+
+pub fn node(args: &NodeArgs) -> Result<(), CliError> {
+    let law = args.controller.map(law_name);
+    let experiment = Experiment::load(&args.config, args.robot.as_deref(), law)
+        .map_err(|e| CliError::Input(e.to_string()))?;
+    let topology = Topology::load(&args.topology).map_err(|e| CliError::Input(e.to_string()))?;
+    let names: Vec<&str> = experiment.robot.joint_names().collect();
+    let bound = topology
+        .bind(&names)
+        .map_err(|e| CliError::Input(e.to_string()))?;
+    let id = bound.topology.node_id(&args.node).ok_or_else(|| {
+        CliError::Input(format!(
+            "no node '{}' in {}",
+            args.node,
+            args.topology.display()
+        ))
+    })?;
+    let duration = args.duration.unwrap_or(experiment.duration_s);
+    let plan =
+        xpdcs_runtime::plan::Plan::new(bound, &xpdcs_runtime::run::workload(&experiment), duration);
+    let isolation = xpdcs_runtime::Isolation {
+        prefix: args.prefix.clone(),
+        root: args.root.clone(),
+        wake: true,
+    };
+    xpdcs_runtime::serve_node::<iceoryx2::prelude::ipc::Service>(
+        &isolation,
+        &plan,
+        id,
+        &experiment,
+        true,
+    )
+    .map(|_| ())
+    .map_err(|e| CliError::Run(format!("transputer '{}': {e}", args.node)))
+}
+
+fn law_name(l: LawArg) -> LawName {
+    match l {
+        LawArg::Pd => LawName::Pd,
+        LawArg::Nlct => LawName::Nlct,
+        LawArg::Anlct => LawName::Anlct,
+    }
+}
+
 pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let config = args
         .config
@@ -73,11 +176,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             "--duration must be a positive number of seconds, got {d}"
         )));
     }
-    let law = args.controller.map(|l| match l {
-        LawArg::Pd => LawName::Pd,
-        LawArg::Nlct => LawName::Nlct,
-        LawArg::Anlct => LawName::Anlct,
-    });
+    let law = args.controller.map(law_name);
     let experiment = Experiment::load(&config, args.robot.as_deref(), law)
         .map_err(|e| CliError::Input(e.to_string()))?;
     let topology = Topology::load(&args.topology).map_err(|e| CliError::Input(e.to_string()))?;
@@ -89,12 +188,16 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         isolation: match args.isolation {
             IsolationArg::Inline => IsolationMode::Inline,
             IsolationArg::Thread => IsolationMode::Thread,
+            IsolationArg::Process => IsolationMode::Process,
         },
         pacing: match args.pacing {
             PacingArg::Fast => Pacing::Fast,
             PacingArg::Realtime => Pacing::Realtime,
         },
         duration_s: args.duration,
+        launcher: (args.isolation == IsolationArg::Process)
+            .then(|| launcher(args, &config))
+            .transpose()?,
     };
     if !args.json {
         let duration = args.duration.unwrap_or(experiment.duration_s);

@@ -27,6 +27,45 @@ pub struct NodeReport {
     pub forwarded: u64,
 }
 
+/// Measured wall latency of one channel.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ChannelStats {
+    pub messages: usize,
+    pub p50_ns: u64,
+    pub p99_ns: u64,
+    pub max_ns: u64,
+}
+
+impl ChannelStats {
+    pub fn of(mut samples: Vec<u64>) -> Self {
+        samples.sort_unstable();
+        ChannelStats {
+            messages: samples.len(),
+            p50_ns: crate::summary::quantile(&samples, 0.5),
+            p99_ns: crate::summary::quantile(&samples, 0.99),
+            max_ns: samples.last().copied().unwrap_or(0),
+        }
+    }
+}
+
+impl NodeReport {
+    /// Latency statistics of the channels that end at this node, by channel index.
+    pub fn stats(&self, channels: usize) -> Vec<Option<ChannelStats>> {
+        (0..channels)
+            .map(|c| {
+                let samples: Vec<u64> = self
+                    .latencies
+                    .samples
+                    .iter()
+                    .filter(|(ch, _)| *ch as usize == c)
+                    .map(|(_, ns)| *ns)
+                    .collect();
+                (!samples.is_empty()).then(|| ChannelStats::of(samples))
+            })
+            .collect()
+    }
+}
+
 /// The role-specific state of a transputer.
 #[derive(Debug)]
 enum Job {
@@ -182,6 +221,30 @@ impl<S: Service> NodeActor<S> {
     /// Tell the plant this transputer can run: call once every outlet is connected.
     pub fn announce_ready(&self) -> Result<(), RunError> {
         self.ready.send(Packet::new(kind::READY, self.id as u32, 0))
+    }
+
+    /// Send the plant this transputer's latency statistics (process mode: the numbers
+    /// cannot leave a process any other way).
+    pub fn send_report(&self) -> Result<(), RunError> {
+        for (c, stats) in self
+            .report
+            .stats(self.plan.channels.len())
+            .into_iter()
+            .enumerate()
+        {
+            if let Some(st) = stats {
+                let values = [
+                    st.messages as f64,
+                    st.p50_ns as f64,
+                    st.p99_ns as f64,
+                    st.max_ns as f64,
+                    self.report.forwarded as f64,
+                ];
+                self.ready
+                    .send(Packet::new(kind::REPORT, c as u32, 0).with_values(&values))?;
+            }
+        }
+        Ok(())
     }
 
     /// Send a routed packet one hop along its route from here.
@@ -448,6 +511,9 @@ pub struct PlantActor<S: Service> {
     pub record: PlantRecord,
     got: Vec<bool>,
     ready: Vec<bool>,
+    /// Latency statistics reported by transputer processes, by channel.
+    pub reported: Vec<Option<ChannelStats>>,
+    pub reported_forwarded: u64,
     cycle: u64,
 }
 
@@ -518,6 +584,8 @@ impl<S: Service> PlantActor<S> {
             record,
             got: vec![false; n],
             ready: vec![false; plan.topology.topology.nodes.len()],
+            reported: vec![None; plan.channels.len()],
+            reported_forwarded: 0,
             cycle: 0,
         })
     }
@@ -584,9 +652,21 @@ impl<S: Service> PlantActor<S> {
             self.cycle,
         );
         let ready = &mut self.ready;
+        let (reported, forwarded) = (&mut self.reported, &mut self.reported_forwarded);
         self.ports.drain(|p| {
             if p.kind == kind::READY {
                 ready[p.channel as usize] = true;
+                return Ok(());
+            }
+            if p.kind == kind::REPORT {
+                let v = p.values();
+                reported[p.channel as usize] = Some(ChannelStats {
+                    messages: v[0] as usize,
+                    p50_ns: v[1] as u64,
+                    p99_ns: v[2] as u64,
+                    max_ns: v[3] as u64,
+                });
+                *forwarded = (*forwarded).max(v[4] as u64);
                 return Ok(());
             }
             if p.kind != kind::DRIVE {
@@ -611,6 +691,15 @@ impl<S: Service> PlantActor<S> {
             Ok(())
         })?;
         Ok(self.got.iter().all(|g| *g))
+    }
+
+    /// A transputer died: zero every drive's command, as a power stage does when its
+    /// controller goes silent.
+    pub fn zero_torques(&mut self) {
+        let t = self.cycle as f64 * self.plan.period();
+        for j in 0..self.plan.dof() {
+            self.plant.command(j, 0.0, t);
+        }
     }
 
     /// Advance the arm to the next control instant.

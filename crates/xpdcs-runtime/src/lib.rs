@@ -17,8 +17,9 @@ pub mod summary;
 pub mod transport;
 
 pub use config::Experiment;
-pub use run::{IsolationMode, Pacing, RunOptions, RunOutcome, run};
+pub use run::{IsolationMode, Launcher, Pacing, RunOptions, RunOutcome, run, serve_node};
 pub use summary::Summary;
+pub use transport::Isolation;
 
 /// A run that could not be carried out.
 #[derive(Debug, Clone, PartialEq)]

@@ -20,6 +20,9 @@ pub mod kind {
     pub const STOP: u32 = 4;
     /// A transputer's ports are connected: the handshake before cycle 0.
     pub const READY: u32 = 5;
+    /// A transputer's measured latency of one channel at the end of a run (process mode):
+    /// values are [messages, p50 ns, p99 ns, max ns, forwarded].
+    pub const REPORT: u32 = 6;
 }
 
 /// A message between actors. Times are virtual (the model's) except `sent_wall_ns`, the

@@ -3,12 +3,12 @@
 
 use std::time::{Duration, Instant};
 
-use iceoryx2::prelude::{Service, local};
+use iceoryx2::prelude::{Service, ipc, local};
 use xpdcs_plant::Plant;
 use xpdcs_topology::{BoundTopology, Workload};
 
 use crate::RunError;
-use crate::actors::{NodeActor, NodeReport, PlantActor, PlantRecord};
+use crate::actors::{ChannelStats, NodeActor, NodeReport, PlantActor, PlantRecord};
 use crate::config::Experiment;
 use crate::plan::Plan;
 use crate::summary::Summary;
@@ -21,6 +21,8 @@ pub enum IsolationMode {
     Inline,
     /// A thread per actor, each with its own node, woken by iceoryx2 events.
     Thread,
+    /// An OS process per transputer (`xpdcs node`), iceoryx2 ipc services between them.
+    Process,
 }
 
 impl IsolationMode {
@@ -28,6 +30,7 @@ impl IsolationMode {
         match self {
             IsolationMode::Inline => "inline",
             IsolationMode::Thread => "thread",
+            IsolationMode::Process => "process",
         }
     }
 }
@@ -50,12 +53,22 @@ impl Pacing {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct RunOptions {
     pub isolation: IsolationMode,
     pub pacing: Pacing,
     /// Overrides the experiment's duration.
     pub duration_s: Option<f64>,
+    /// Process isolation: how to start one transputer (the program and the arguments that
+    /// rebuild this run's experiment); `--node`, `--prefix` and `--root` are appended.
+    pub launcher: Option<Launcher>,
+}
+
+/// How to start a transputer process.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Launcher {
+    pub program: std::path::PathBuf,
+    pub args: Vec<String>,
 }
 
 /// Everything a run produced.
@@ -99,22 +112,57 @@ pub fn run(
     let result = match options.isolation {
         IsolationMode::Inline => inline(&isolation, &plan, experiment, options.pacing),
         IsolationMode::Thread => threaded(&isolation, &plan, experiment, options.pacing),
+        IsolationMode::Process => match options.launcher.as_ref() {
+            Some(launcher) => processes(&isolation, &plan, experiment, options.pacing, launcher),
+            None => Err(RunError("process isolation needs a launcher".into())),
+        },
     };
     isolation.remove();
-    let (record, norms, reports) = result?;
+    let finished = result?;
     let wall = started.elapsed().as_secs_f64();
     let summary = Summary::new(
-        &plan, experiment, &options, &record, &norms, &reports, wall, duration,
+        &plan,
+        experiment,
+        &options,
+        &finished.record,
+        &finished.norms,
+        &finished.stats,
+        wall,
+        duration,
     );
     Ok(RunOutcome {
         summary,
-        record,
+        record: finished.record,
         plan,
-        reports,
+        reports: finished.reports,
     })
 }
 
-type Finished = (PlantRecord, xpdcs_control::ErrorNorms, Vec<NodeReport>);
+struct Finished {
+    record: PlantRecord,
+    norms: xpdcs_control::ErrorNorms,
+    reports: Vec<NodeReport>,
+    stats: Vec<Option<ChannelStats>>,
+}
+
+impl Finished {
+    /// From in-process actors, whose raw samples are at hand.
+    fn local<S: Service>(plant: &PlantActor<S>, plan: &Plan, reports: Vec<NodeReport>) -> Self {
+        let channels = plan.channels.len();
+        let mut stats = vec![None; channels];
+        for r in &reports {
+            for (c, st) in r.stats(channels).into_iter().enumerate() {
+                stats[c] = stats[c].or(st);
+            }
+        }
+        Finished {
+            record: plant.record.clone(),
+            norms: plant.norms.clone(),
+            reports,
+            stats,
+        }
+    }
+}
 
 fn new_plant(experiment: &Experiment, plan: &Plan) -> Result<Plant, RunError> {
     Plant::new(
@@ -206,7 +254,7 @@ fn inline(
     }
     plant.stop()?;
     let reports = nodes.into_iter().map(NodeActor::into_report).collect();
-    Ok((plant.record.clone(), plant.norms.clone(), reports))
+    Ok(Finished::local(&plant, plan, reports))
 }
 
 fn stuck<S: Service>(plant: &PlantActor<S>, plan: &Plan) -> RunError {
@@ -220,6 +268,86 @@ fn stuck<S: Service>(plant: &PlantActor<S>, plan: &Plan) -> RunError {
         plant.cycle(),
         joints.join(", ")
     ))
+}
+
+/// One transputer's life: connect, announce, handle traffic until STOP. Thread mode runs
+/// it on a thread, process mode in `xpdcs node`.
+pub fn serve_node<S: Service>(
+    isolation: &Isolation,
+    plan: &Plan,
+    id: usize,
+    experiment: &Experiment,
+    report: bool,
+) -> Result<NodeReport, RunError> {
+    let mut actor = node_actor::<S>(isolation, plan, id, experiment)?;
+    let connect_by = Instant::now() + STALL;
+    while !actor.outlets_connected() {
+        if Instant::now() > connect_by {
+            return Err(RunError(format!(
+                "{}: its neighbours never connected",
+                plan.actor_name(id)
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    actor.announce_ready()?;
+    let mut idle_since = Instant::now();
+    while !actor.stopped {
+        actor.wait(IDLE)?;
+        if actor.poll()? {
+            idle_since = Instant::now();
+        } else if idle_since.elapsed() > STALL {
+            return Err(RunError(format!(
+                "{}: no traffic for {STALL:?}",
+                plan.actor_name(id)
+            )));
+        }
+    }
+    if report {
+        actor.send_report()?;
+    }
+    Ok(actor.into_report())
+}
+
+/// The plant's side of a multi-threaded or multi-process run: handshake, then every cycle.
+/// `supervise` is called whenever the plant waits, and ends the run with its error.
+fn lockstep<S: Service>(
+    plant: &mut PlantActor<S>,
+    plan: &Plan,
+    pacing: Pacing,
+    mut supervise: impl FnMut(u64) -> Result<(), RunError>,
+) -> Result<(), RunError> {
+    let ready_by = Instant::now() + STALL;
+    while !plant.all_ready()? {
+        supervise(0)?;
+        if Instant::now() > ready_by {
+            return Err(RunError(format!(
+                "not ready after {STALL:?}: {}",
+                plant.not_ready().join(", ")
+            )));
+        }
+        plant.wait(Duration::from_millis(5))?;
+    }
+    let start = Instant::now();
+    for _ in 0..plan.cycles {
+        if pacing == Pacing::Realtime {
+            plant.pace(start);
+        }
+        plant.release()?;
+        let since = Instant::now();
+        while !plant.poll()? {
+            supervise(plant.cycle())?;
+            if since.elapsed() > STALL {
+                return Err(stuck(plant, plan));
+            }
+            plant.wait(IDLE)?;
+        }
+        if pacing == Pacing::Realtime {
+            plant.check_overrun(start);
+        }
+        plant.finish_cycle();
+    }
+    Ok(())
 }
 
 /// A thread per transputer; the plant (and clock) on the calling thread.
@@ -241,69 +369,14 @@ fn threaded(
                 (isolation.clone(), plan.clone(), experiment.clone());
             std::thread::Builder::new()
                 .name(plan.actor_name(id))
-                .spawn(move || -> Result<NodeReport, RunError> {
-                    // ipc/local ports are not Send: each actor builds its own node here.
-                    let mut actor =
-                        node_actor::<local::Service>(&isolation, &plan, id, &experiment)?;
-                    let connect_by = Instant::now() + STALL;
-                    while !actor.outlets_connected() {
-                        if Instant::now() > connect_by {
-                            return Err(RunError(format!(
-                                "{}: its neighbours never connected",
-                                plan.actor_name(id)
-                            )));
-                        }
-                        std::thread::sleep(Duration::from_millis(1));
-                    }
-                    actor.announce_ready()?;
-                    let mut idle_since = Instant::now();
-                    while !actor.stopped {
-                        actor.wait(IDLE)?;
-                        if actor.poll()? {
-                            idle_since = Instant::now();
-                        } else if idle_since.elapsed() > STALL {
-                            return Err(RunError(format!(
-                                "{}: no traffic for {STALL:?}",
-                                plan.actor_name(id)
-                            )));
-                        }
-                    }
-                    Ok(actor.into_report())
+                // Ports are not Send: each actor builds its own node on its thread.
+                .spawn(move || {
+                    serve_node::<local::Service>(&isolation, &plan, id, &experiment, false)
                 })
                 .map_err(|e| RunError(format!("cannot start a thread: {e}")))
         })
         .collect::<Result<_, _>>()?;
-    let lockstep = (|| -> Result<(), RunError> {
-        let ready_by = Instant::now() + STALL;
-        while !plant.all_ready()? {
-            if Instant::now() > ready_by {
-                return Err(RunError(format!(
-                    "not ready after {STALL:?}: {}",
-                    plant.not_ready().join(", ")
-                )));
-            }
-            plant.wait(Duration::from_millis(5))?;
-        }
-        let start = Instant::now();
-        for _ in 0..plan.cycles {
-            if pacing == Pacing::Realtime {
-                plant.pace(start);
-            }
-            plant.release()?;
-            let since = Instant::now();
-            while !plant.poll()? {
-                if since.elapsed() > STALL {
-                    return Err(stuck(&plant, plan));
-                }
-                plant.wait(IDLE)?;
-            }
-            if pacing == Pacing::Realtime {
-                plant.check_overrun(start);
-            }
-            plant.finish_cycle();
-        }
-        Ok(())
-    })();
+    let stepped = lockstep(&mut plant, plan, pacing, |_| Ok(()));
     // Stop the actors whatever happened, then report the first failure, theirs first.
     let stopped = plant.stop();
     let mut reports = Vec::new();
@@ -318,7 +391,104 @@ fn threaded(
     if let Some(e) = failure {
         return Err(e);
     }
-    lockstep?;
+    stepped?;
     stopped?;
-    Ok((plant.record.clone(), plant.norms.clone(), reports))
+    Ok(Finished::local(&plant, plan, reports))
+}
+
+/// A process per transputer, supervised: a child that exits before the end stops the run
+/// with an error naming it, and the plant's drives are zeroed.
+fn processes(
+    isolation: &Isolation,
+    plan: &Plan,
+    experiment: &Experiment,
+    pacing: Pacing,
+    launcher: &Launcher,
+) -> Result<Finished, RunError> {
+    let mut plant = PlantActor::<ipc::Service>::new(
+        isolation,
+        plan,
+        new_plant(experiment, plan)?,
+        &experiment.reference,
+    )?;
+    let mut children: Vec<(usize, std::process::Child)> = Vec::new();
+    for id in 0..plan.topology.topology.nodes.len() {
+        let name = plan.topology.topology.nodes[id].name.clone();
+        let child = std::process::Command::new(&launcher.program)
+            .args(&launcher.args)
+            .args(["--node", &name, "--prefix", &isolation.prefix, "--root"])
+            .arg(&isolation.root)
+            .stdin(std::process::Stdio::null())
+            .spawn();
+        match child {
+            Ok(c) => children.push((id, c)),
+            Err(e) => {
+                kill_all(&mut children);
+                return Err(RunError(format!("cannot start transputer '{name}': {e}")));
+            }
+        }
+    }
+    let stepped = lockstep(&mut plant, plan, pacing, |cycle| {
+        for (id, child) in &mut children {
+            if let Ok(Some(status)) = child.try_wait() {
+                return Err(RunError(format!(
+                    "transputer '{}' (process {}) exited with {status} during cycle {cycle}; the run stopped and the drives were zeroed",
+                    plan.topology.topology.nodes[*id].name,
+                    child.id()
+                )));
+            }
+        }
+        Ok(())
+    });
+    if stepped.is_err() {
+        plant.zero_torques();
+    }
+    let _ = plant.stop();
+    // Collect the children's reports while they exit; stragglers are killed.
+    let deadline = Instant::now() + Duration::from_secs(3);
+    let mut failure = None;
+    while !children.is_empty() {
+        let _ = plant.poll();
+        children.retain_mut(|(id, child)| match child.try_wait() {
+            Ok(Some(status)) => {
+                if !status.success() && stepped.is_ok() {
+                    failure = failure.take().or(Some(RunError(format!(
+                        "transputer '{}' failed: {status}",
+                        plan.topology.topology.nodes[*id].name
+                    ))));
+                }
+                false
+            }
+            _ => true,
+        });
+        if Instant::now() > deadline {
+            kill_all(&mut children);
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let _ = plant.poll();
+    stepped?;
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let mut finished = Finished {
+        record: plant.record.clone(),
+        norms: plant.norms.clone(),
+        reports: Vec::new(),
+        stats: plant.reported.clone(),
+    };
+    finished.reports.push(NodeReport {
+        forwarded: plant.reported_forwarded,
+        ..NodeReport::default()
+    });
+    Ok(finished)
+}
+
+fn kill_all(children: &mut Vec<(usize, std::process::Child)>) {
+    for (_, c) in children.iter_mut() {
+        let _ = c.kill();
+        let _ = c.wait();
+    }
+    children.clear();
 }

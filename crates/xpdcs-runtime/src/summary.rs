@@ -3,7 +3,7 @@
 use serde::Serialize;
 use xpdcs_control::ErrorNorms;
 
-use crate::actors::{NodeReport, PlantRecord};
+use crate::actors::{ChannelStats, PlantRecord};
 use crate::config::Experiment;
 use crate::plan::Plan;
 use crate::run::RunOptions;
@@ -55,6 +55,18 @@ pub struct Summary {
     pub wall_s: f64,
     /// Simulated seconds per wall second.
     pub realtime_factor: f64,
+    /// FNV-1a of the bits of every true joint position and commanded torque, as hex: equal
+    /// fingerprints mean bit-identical runs.
+    pub trajectory_fnv1a: String,
+}
+
+/// FNV-1a over the bit patterns of `values`.
+pub fn fingerprint<'a>(values: impl IntoIterator<Item = &'a f64>) -> u64 {
+    values.into_iter().fold(0xcbf2_9ce4_8422_2325u64, |h, v| {
+        v.to_bits().to_le_bytes().iter().fold(h, |h, b| {
+            (h ^ u64::from(*b)).wrapping_mul(0x0000_0100_0000_01b3)
+        })
+    })
 }
 
 /// The p-quantile (0..1) of sorted values, nearest rank.
@@ -74,7 +86,7 @@ impl Summary {
         options: &RunOptions,
         record: &PlantRecord,
         norms: &ErrorNorms,
-        reports: &[NodeReport],
+        stats: &[Option<ChannelStats>],
         wall_s: f64,
         duration_s: f64,
     ) -> Summary {
@@ -95,21 +107,15 @@ impl Summary {
             .iter()
             .enumerate()
             .map(|(i, (c, _, _))| {
-                let mut samples: Vec<u64> = reports
-                    .iter()
-                    .flat_map(|r| r.latencies.samples.iter())
-                    .filter(|(ch, _)| *ch as usize == i)
-                    .map(|(_, ns)| *ns)
-                    .collect();
-                samples.sort_unstable();
+                let st = stats.get(i).copied().flatten().unwrap_or_default();
                 let (sent, arrived) = plan.modeled(i);
                 LatencySummary {
                     channel: c.label(),
-                    messages: samples.len(),
+                    messages: st.messages,
                     modeled_s: (arrived - sent) as f64 * 1e-9,
-                    measured_p50_s: quantile(&samples, 0.5) as f64 * 1e-9,
-                    measured_p99_s: quantile(&samples, 0.99) as f64 * 1e-9,
-                    measured_max_s: samples.last().copied().unwrap_or(0) as f64 * 1e-9,
+                    measured_p50_s: st.p50_ns as f64 * 1e-9,
+                    measured_p99_s: st.p99_ns as f64 * 1e-9,
+                    measured_max_s: st.max_ns as f64 * 1e-9,
                 }
             })
             .collect();
@@ -143,6 +149,10 @@ impl Summary {
             } else {
                 0.0
             },
+            trajectory_fnv1a: format!(
+                "{:016x}",
+                fingerprint(record.true_q.iter().chain(&record.commanded))
+            ),
         }
     }
 

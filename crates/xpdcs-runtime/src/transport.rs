@@ -52,9 +52,21 @@ impl Isolation {
         Ok(cfg)
     }
 
-    /// Remove the run's directory (its services are gone once every node has dropped).
+    /// Remove the run's directory and any shared memory left under its prefix (a killed
+    /// process leaves both behind; the prefix is this run's alone).
     pub fn remove(&self) {
         let _ = std::fs::remove_dir_all(&self.root);
+        if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+            for entry in entries.flatten() {
+                if entry
+                    .file_name()
+                    .to_string_lossy()
+                    .starts_with(&self.prefix)
+                {
+                    let _ = std::fs::remove_file(entry.path());
+                }
+            }
+        }
     }
 }
 

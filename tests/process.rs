@@ -1,0 +1,135 @@
+//! Process isolation through the binary: the same fingerprint as inline and thread runs,
+//! and a killed transputer ends the run with an error that names it.
+
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn xpdcs(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_xpdcs"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap()
+}
+
+fn fingerprint(isolation: &str) -> String {
+    let out = xpdcs(&[
+        "run",
+        "topologies/chain.toml",
+        "--controller",
+        "anlct",
+        "--duration",
+        "1.5",
+        "--isolation",
+        isolation,
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{isolation}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["isolation"], isolation);
+    assert_eq!(
+        doc["channels"][0]["messages"], 1200,
+        "{isolation}: every state message was measured"
+    );
+    doc["trajectory_fnv1a"].as_str().unwrap().to_string()
+}
+
+#[test]
+fn inline_thread_and_process_runs_are_bit_identical() {
+    let inline = fingerprint("inline");
+    assert_eq!(inline, fingerprint("inline"), "two inline runs differ");
+    assert_eq!(inline, fingerprint("thread"), "thread differs from inline");
+    assert_eq!(
+        inline,
+        fingerprint("process"),
+        "process differs from inline"
+    );
+}
+
+/// The pids of `parent`'s direct children (Linux).
+fn children(parent: u32) -> Vec<u32> {
+    std::fs::read_to_string(format!("/proc/{parent}/task/{parent}/children"))
+        .unwrap_or_default()
+        .split_whitespace()
+        .filter_map(|p| p.parse().ok())
+        .collect()
+}
+
+#[test]
+fn killing_a_transputer_ends_the_run_with_a_clear_error() {
+    let shm_before = std::fs::read_dir("/dev/shm")
+        .map(|d| d.count())
+        .unwrap_or(0);
+    let run = Command::new(env!("CARGO_BIN_EXE_xpdcs"))
+        .args([
+            "run",
+            "topologies/star.toml",
+            "--isolation",
+            "process",
+            "--pacing",
+            "realtime",
+            "--duration",
+            "30",
+        ])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for the three transputers, let them run, then kill one.
+    let by = Instant::now() + Duration::from_secs(10);
+    let kids = loop {
+        let kids = children(run.id());
+        if kids.len() == 3 || Instant::now() > by {
+            break kids;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(
+        kids.len(),
+        3,
+        "the launcher started one process per transputer"
+    );
+    std::thread::sleep(Duration::from_millis(700));
+    let victim = kids[1];
+    let cmdline = std::fs::read_to_string(format!("/proc/{victim}/cmdline"))
+        .unwrap()
+        .replace('\0', " ");
+    let name = cmdline
+        .split("--node ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .unwrap()
+        .to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-9", &victim.to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let started = Instant::now();
+    let out = run.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        started.elapsed() < Duration::from_secs(10),
+        "the launcher noticed within seconds"
+    );
+    assert_eq!(out.status.code(), Some(1), "a failed run exits 1: {err}");
+    assert!(
+        err.contains(&format!("transputer '{name}'")) && err.contains("exited"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    let shm_after = std::fs::read_dir("/dev/shm")
+        .map(|d| d.count())
+        .unwrap_or(0);
+    assert!(
+        shm_after <= shm_before,
+        "shared memory left behind: {shm_before} -> {shm_after}"
+    );
+}

@@ -1,15 +1,10 @@
 //! `xpdcs check` end to end: shipped topologies print their budget, malformed ones exit 2.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod common;
 
-fn xpdcs(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_xpdcs"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the xpdcs binary runs")
-}
+use common::xpdcs;
+
+use std::path::PathBuf;
 
 #[test]
 fn shipped_topologies_pass_and_print_the_budget() {

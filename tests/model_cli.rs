@@ -1,24 +1,11 @@
 //! `xpdcs model` end to end: valid robots print their dynamics, bad input exits 2 with a
 //! message and never a panic.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use common::{stderr, xpdcs};
 
-fn xpdcs(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_xpdcs"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("the xpdcs binary runs")
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
+use std::path::Path;
 
 #[test]
 fn puma_json_has_the_documented_fields() {

@@ -1,16 +1,12 @@
 //! Process isolation through the binary: the same fingerprint as inline and thread runs,
 //! and a killed transputer ends the run with an error that names it.
 
-use std::process::{Command, Output, Stdio};
-use std::time::{Duration, Instant};
+mod common;
 
-fn xpdcs(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_xpdcs"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap()
-}
+use common::xpdcs;
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
 
 fn fingerprint(isolation: &str) -> String {
     let out = xpdcs(&[
@@ -61,9 +57,6 @@ fn children(parent: u32) -> Vec<u32> {
 
 #[test]
 fn killing_a_transputer_ends_the_run_with_a_clear_error() {
-    let shm_before = std::fs::read_dir("/dev/shm")
-        .map(|d| d.count())
-        .unwrap_or(0);
     let run = Command::new(env!("CARGO_BIN_EXE_xpdcs"))
         .args([
             "run",
@@ -113,6 +106,7 @@ fn killing_a_transputer_ends_the_run_with_a_clear_error() {
             .success()
     );
     let started = Instant::now();
+    let launcher = run.id();
     let out = run.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
@@ -125,11 +119,15 @@ fn killing_a_transputer_ends_the_run_with_a_clear_error() {
         "{err}"
     );
     assert!(!err.contains("panicked"), "{err}");
-    let shm_after = std::fs::read_dir("/dev/shm")
-        .map(|d| d.count())
-        .unwrap_or(0);
+    // Runs name their shared memory with a prefix that starts with the launcher's pid.
+    let prefix = format!("x{launcher}_");
+    let left: Vec<String> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+        .filter(|n| n.starts_with(&prefix))
+        .collect();
     assert!(
-        shm_after <= shm_before,
-        "shared memory left behind: {shm_before} -> {shm_after}"
+        left.is_empty(),
+        "the killed run left shared memory behind: {left:?}"
     );
 }

@@ -1,15 +1,9 @@
 //! `xpdcs run` end to end: the default experiment prints its summary, `--json` has the
 //! documented fields, bad input exits 2.
 
-use std::process::{Command, Output};
+mod common;
 
-fn xpdcs(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_xpdcs"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the xpdcs binary runs")
-}
+use common::xpdcs;
 
 #[test]
 fn the_default_run_is_figure_4_on_the_star() {

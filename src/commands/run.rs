@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use clap::{Args, ValueEnum};
 use xpdcs_runtime::config::LawName;
 use xpdcs_runtime::{Experiment, IsolationMode, Pacing, RunOptions};
-use xpdcs_topology::Topology;
+use xpdcs_topology::{BoundTopology, Topology};
 
 use super::CliError;
 use super::check::LawArg;
@@ -117,14 +117,12 @@ pub struct NodeArgs {
 }
 
 pub fn node(args: &NodeArgs) -> Result<(), CliError> {
-    let law = args.controller.map(law_name);
-    let experiment = Experiment::load(&args.config, args.robot.as_deref(), law)
-        .map_err(|e| CliError::Input(e.to_string()))?;
-    let topology = Topology::load(&args.topology).map_err(|e| CliError::Input(e.to_string()))?;
-    let names: Vec<&str> = experiment.robot.joint_names().collect();
-    let bound = topology
-        .bind(&names)
-        .map_err(|e| CliError::Input(e.to_string()))?;
+    let (experiment, bound) = load(
+        &args.topology,
+        &args.config,
+        args.robot.as_deref(),
+        args.controller,
+    )?;
     let id = bound.topology.node_id(&args.node).ok_or_else(|| {
         CliError::Input(format!(
             "no node '{}' in {}",
@@ -149,6 +147,24 @@ pub fn node(args: &NodeArgs) -> Result<(), CliError> {
     )
     .map(|_| ())
     .map_err(|e| CliError::Run(format!("transputer '{}': {e}", args.node)))
+}
+
+/// The experiment and its topology bound to the robot: what `run` and every `node` of a
+/// process-isolated run build alike, so they agree on the plan.
+fn load(
+    topology: &Path,
+    config: &Path,
+    robot: Option<&Path>,
+    law: Option<LawArg>,
+) -> Result<(Experiment, BoundTopology), CliError> {
+    let experiment = Experiment::load(config, robot, law.map(law_name))
+        .map_err(|e| CliError::Input(e.to_string()))?;
+    let topology = Topology::load(topology).map_err(|e| CliError::Input(e.to_string()))?;
+    let names: Vec<&str> = experiment.robot.joint_names().collect();
+    let bound = topology
+        .bind(&names)
+        .map_err(|e| CliError::Input(e.to_string()))?;
+    Ok((experiment, bound))
 }
 
 fn law_name(l: LawArg) -> LawName {
@@ -176,14 +192,12 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             "--duration must be a positive number of seconds, got {d}"
         )));
     }
-    let law = args.controller.map(law_name);
-    let experiment = Experiment::load(&config, args.robot.as_deref(), law)
-        .map_err(|e| CliError::Input(e.to_string()))?;
-    let topology = Topology::load(&args.topology).map_err(|e| CliError::Input(e.to_string()))?;
-    let names: Vec<&str> = experiment.robot.joint_names().collect();
-    let bound = topology
-        .bind(&names)
-        .map_err(|e| CliError::Input(e.to_string()))?;
+    let (experiment, bound) = load(
+        &args.topology,
+        &config,
+        args.robot.as_deref(),
+        args.controller,
+    )?;
     let options = RunOptions {
         isolation: match args.isolation {
             IsolationArg::Inline => IsolationMode::Inline,

@@ -71,6 +71,19 @@ impl std::fmt::Debug for RapierArm {
     }
 }
 
+/// The multibody link of each body.
+fn link_ids(world: &PhysicsWorld, bodies: &[RigidBodyHandle]) -> Vec<MultibodyLinkId> {
+    bodies
+        .iter()
+        .map(|b| {
+            *world
+                .multibody_joints
+                .rigid_body_link(*b)
+                .expect("every body is a multibody link")
+        })
+        .collect()
+}
+
 impl RapierArm {
     pub fn new(robot: &Robot, gravity: bool, substep: f64) -> Self {
         let mut world = PhysicsWorld::new();
@@ -120,16 +133,7 @@ impl RapierArm {
             base,
             bodies,
         };
-        arm.links = arm
-            .bodies
-            .iter()
-            .map(|b| {
-                *arm.world
-                    .multibody_joints
-                    .rigid_body_link(*b)
-                    .expect("every body is a multibody link")
-            })
-            .collect();
+        arm.links = link_ids(&arm.world, &arm.bodies);
         let mb_index = arm.links[0].multibody;
         let world = &mut arm.world;
         let mb = world
@@ -139,16 +143,8 @@ impl RapierArm {
         mb.forward_kinematics(&world.bodies, true);
         mb.damping_mut().fill(0.0); // rapier damps every DoF by 0.1 by default
         mb.set_self_contacts_enabled(false);
-        arm.links = arm
-            .bodies
-            .iter()
-            .map(|b| {
-                *arm.world
-                    .multibody_joints
-                    .rigid_body_link(*b)
-                    .expect("every body is a multibody link")
-            })
-            .collect();
+        // Collapsing the fixed root renumbers the links: look them up again.
+        arm.links = link_ids(&arm.world, &arm.bodies);
         arm
     }
 

@@ -75,6 +75,8 @@ pub struct Launcher {
 #[derive(Debug)]
 pub struct RunOutcome {
     pub summary: Summary,
+    /// Where the run's iceoryx2 resources lived (all removed by the time it returns).
+    pub isolation: Isolation,
     pub record: PlantRecord,
     pub plan: Plan,
     pub reports: Vec<NodeReport>,
@@ -132,6 +134,7 @@ pub fn run(
     );
     Ok(RunOutcome {
         summary,
+        isolation,
         record: finished.record,
         plan,
         reports: finished.reports,
@@ -164,13 +167,19 @@ impl Finished {
     }
 }
 
-fn new_plant(experiment: &Experiment, plan: &Plan) -> Result<Plant, RunError> {
-    Plant::new(
+/// The arm and the clock, as this run's experiment describes them.
+fn plant_actor<S: Service>(
+    isolation: &Isolation,
+    plan: &Plan,
+    experiment: &Experiment,
+) -> Result<PlantActor<S>, RunError> {
+    let plant = Plant::new(
         &experiment.robot,
         &experiment.plant,
         plan.topology.topology.rate_hz,
     )
-    .map_err(|e| RunError(e.to_string()))
+    .map_err(|e| RunError(e.to_string()))?;
+    PlantActor::new(isolation, plan, plant, &experiment.reference)
 }
 
 fn node_actor<S: Service>(
@@ -196,12 +205,7 @@ fn inline(
     experiment: &Experiment,
     pacing: Pacing,
 ) -> Result<Finished, RunError> {
-    let mut plant = PlantActor::<local::Service>::new(
-        isolation,
-        plan,
-        new_plant(experiment, plan)?,
-        &experiment.reference,
-    )?;
+    let mut plant = plant_actor::<local::Service>(isolation, plan, experiment)?;
     let mut nodes = (0..plan.topology.topology.nodes.len())
         .map(|id| node_actor::<local::Service>(isolation, plan, id, experiment))
         .collect::<Result<Vec<_>, _>>()?;
@@ -357,12 +361,7 @@ fn threaded(
     experiment: &Experiment,
     pacing: Pacing,
 ) -> Result<Finished, RunError> {
-    let mut plant = PlantActor::<local::Service>::new(
-        isolation,
-        plan,
-        new_plant(experiment, plan)?,
-        &experiment.reference,
-    )?;
+    let mut plant = plant_actor::<local::Service>(isolation, plan, experiment)?;
     let handles: Vec<_> = (0..plan.topology.topology.nodes.len())
         .map(|id| {
             let (isolation, plan, experiment) =
@@ -405,12 +404,7 @@ fn processes(
     pacing: Pacing,
     launcher: &Launcher,
 ) -> Result<Finished, RunError> {
-    let mut plant = PlantActor::<ipc::Service>::new(
-        isolation,
-        plan,
-        new_plant(experiment, plan)?,
-        &experiment.reference,
-    )?;
+    let mut plant = plant_actor::<ipc::Service>(isolation, plan, experiment)?;
     let mut children: Vec<(usize, std::process::Child)> = Vec::new();
     for id in 0..plan.topology.topology.nodes.len() {
         let name = plan.topology.topology.nodes[id].name.clone();

@@ -187,20 +187,24 @@ fn realtime_pacing_reports_jitter_and_overruns() {
     );
 }
 
-/// In-process (local) services create no files; this guards the thread mode's cleanup and
-/// becomes the real check once ipc services are in play.
+/// A run removes its root directory and leaves nothing under its prefix in /dev/shm.
 #[test]
 fn a_run_leaves_no_files_behind() {
-    let before = std::fs::read_dir("/dev/shm")
-        .map(|d| d.count())
-        .unwrap_or(0);
     let e = experiment(LawName::Pd);
-    run("star", &e, IsolationMode::Thread, 0.2);
-    let after = std::fs::read_dir("/dev/shm")
-        .map(|d| d.count())
-        .unwrap_or(0);
+    let out = run("star", &e, IsolationMode::Thread, 0.2);
     assert!(
-        after <= before,
-        "/dev/shm grew from {before} to {after} entries"
+        !out.isolation.root.exists(),
+        "{} is still there",
+        out.isolation.root.display()
     );
+    let left = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with(&out.isolation.prefix)
+        })
+        .count();
+    assert_eq!(left, 0, "files under the run's prefix remain in /dev/shm");
 }

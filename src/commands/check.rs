@@ -37,16 +37,11 @@ pub struct CheckArgs {
 /// The shipped robot for a joint count, looked up from the working directory and from the
 /// topology's own folder (so `check` works from anywhere in a checkout).
 pub fn default_robot(joints: usize, topology: &Path) -> Result<PathBuf, CliError> {
-    let file = match joints {
-        2 => "gmf_a500.urdf",
-        3 => "planar3.urdf",
-        6 => "puma560.urdf",
-        n => {
-            return Err(CliError::Input(format!(
-                "no shipped robot has {n} joints; pass --robot FILE.urdf"
-            )));
-        }
-    };
+    let file = xpdcs_runtime::config::default_robot_file(joints).ok_or_else(|| {
+        CliError::Input(format!(
+            "no shipped robot has {joints} joints; pass --robot FILE.urdf"
+        ))
+    })?;
     let relative = Path::new("configs/robots").join(file);
     let beside = topology
         .parent()

@@ -53,13 +53,15 @@ impl NodeReport {
     pub fn stats(&self, channels: usize) -> Vec<Option<ChannelStats>> {
         (0..channels)
             .map(|c| {
-                let samples: Vec<u64> = self
-                    .latencies
-                    .samples
-                    .iter()
-                    .filter(|(ch, _)| *ch as usize == c)
-                    .map(|(_, ns)| *ns)
-                    .collect();
+                // Sized once: the statistics cost the same allocations however long the run.
+                let mut samples = Vec::with_capacity(self.latencies.samples.len());
+                samples.extend(
+                    self.latencies
+                        .samples
+                        .iter()
+                        .filter(|(ch, _)| *ch as usize == c)
+                        .map(|(_, ns)| *ns),
+                );
                 (!samples.is_empty()).then(|| ChannelStats::of(samples))
             })
             .collect()
@@ -501,7 +503,6 @@ pub struct PlantActor<S: Service> {
     sense: Vec<Outlet<S>>,
     tick: Option<Outlet<S>>,
     control: Outlet<S>,
-    control_receivers: usize,
     plant: Plant,
     plan: Plan,
     reference: Reference,
@@ -552,8 +553,8 @@ impl<S: Service> PlantActor<S> {
             Some(h) => Some(ports.outlet(&Plan::tick_service(), &plan.actor_name(h))?),
             None => None,
         };
-        // One broadcast service stops everyone; its notifier wakes the controller, and the
-        // STOP loop below wakes the rest through their own links' traffic or timeouts.
+        // One broadcast service stops everyone; its notifier wakes the controller, the
+        // others see the STOP within their idle timeout.
         let control = ports.outlet(
             &Plan::control_service(),
             &plan.actor_name(plan.topology.topology.controller()),
@@ -574,7 +575,6 @@ impl<S: Service> PlantActor<S> {
             sense,
             tick,
             control,
-            control_receivers: plan.topology.topology.nodes.len(),
             plant,
             plan: plan.clone(),
             reference: reference.clone(),
@@ -721,7 +721,6 @@ impl<S: Service> PlantActor<S> {
 
     /// Tell every actor to return.
     pub fn stop(&self) -> Result<(), RunError> {
-        let _ = self.control_receivers;
         self.control.send(Packet::new(kind::STOP, 0, self.cycle))
     }
 

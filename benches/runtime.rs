@@ -24,6 +24,7 @@ fn once(e: &Experiment, isolation: IsolationMode, seconds: f64) -> xpdcs_runtime
         isolation,
         pacing: Pacing::Fast,
         duration_s: Some(seconds),
+        log: None,
         launcher: None,
     };
     xpdcs_runtime::run(t.bind(&names).unwrap(), e, options)

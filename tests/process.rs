@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::xpdcs;
+use common::{read_log, xpdcs};
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -57,6 +57,7 @@ fn children(parent: u32) -> Vec<u32> {
 
 #[test]
 fn killing_a_transputer_ends_the_run_with_a_clear_error() {
+    let log = std::env::temp_dir().join(format!("xpdcs-killed-{}.mcap", std::process::id()));
     let run = Command::new(env!("CARGO_BIN_EXE_xpdcs"))
         .args([
             "run",
@@ -67,6 +68,8 @@ fn killing_a_transputer_ends_the_run_with_a_clear_error() {
             "realtime",
             "--duration",
             "30",
+            "--out",
+            log.to_str().unwrap(),
         ])
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .stdout(Stdio::piped())
@@ -129,5 +132,13 @@ fn killing_a_transputer_ends_the_run_with_a_clear_error() {
     assert!(
         left.is_empty(),
         "the killed run left shared memory behind: {left:?}"
+    );
+    // The log of the failed run is finished and holds the cycles run before the kill.
+    let counts = read_log(&log);
+    std::fs::remove_file(&log).ok();
+    let cycles = counts["/joint_states"];
+    assert!(
+        cycles > 100 && cycles < 24000,
+        "{cycles} cycles logged before the kill"
     );
 }

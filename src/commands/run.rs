@@ -51,6 +51,10 @@ pub struct RunArgs {
     /// Replace the config's robot (a URDF file).
     #[arg(long)]
     pub robot: Option<PathBuf>,
+    /// Write an MCAP log of the run (joint states, reference, tracking error, torques,
+    /// schedule, /tf and the robot description) for Foxglove, Lichtblick or PlotJuggler.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub out: Option<PathBuf>,
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -209,6 +213,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             PacingArg::Realtime => Pacing::Realtime,
         },
         duration_s: args.duration,
+        log: args.out.clone(),
         launcher: (args.isolation == IsolationArg::Process)
             .then(|| launcher(args, &config))
             .transpose()?,

@@ -14,3 +14,28 @@ pub fn xpdcs(args: &[&str]) -> Output {
 pub fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
+
+/// Read an MCAP file back: message count per topic, after checking that the file is
+/// finished (has its summary), every channel has a jsonschema and every message is JSON.
+pub fn read_log(path: &std::path::Path) -> std::collections::BTreeMap<String, u64> {
+    let bytes = std::fs::read(path).expect("the log exists");
+    let summary = mcap::Summary::read(&bytes)
+        .expect("a readable summary")
+        .expect("a finished file has a summary");
+    assert!(!summary.channels.is_empty());
+    let mut counts = std::collections::BTreeMap::new();
+    for message in mcap::MessageStream::new(&bytes).expect("an MCAP file") {
+        let message = message.expect("a well-formed message");
+        let schema = message
+            .channel
+            .schema
+            .as_ref()
+            .expect("every channel has a schema");
+        assert_eq!(schema.encoding, "jsonschema", "{}", message.channel.topic);
+        assert_eq!(message.channel.message_encoding, "json");
+        let _: serde_json::Value =
+            serde_json::from_slice(&message.data).expect("every message is JSON");
+        *counts.entry(message.channel.topic.clone()).or_insert(0) += 1;
+    }
+    counts
+}

@@ -8,6 +8,8 @@ use xpdcs_control::{ControlInput, Controller, ErrorNorms, Reference, Setpoint};
 use xpdcs_plant::Plant;
 use xpdcs_topology::{Channel, NodeId, Role};
 
+use xpdcs_log::{CycleRecord, Logger};
+
 use crate::RunError;
 use crate::messages::{Packet, kind, wall_ns};
 use crate::plan::Plan;
@@ -512,6 +514,9 @@ pub struct PlantActor<S: Service> {
     pub record: PlantRecord,
     got: Vec<bool>,
     ready: Vec<bool>,
+    /// The run's log, and the record of the cycle in progress.
+    logger: Option<Logger>,
+    pending: CycleRecord,
     /// Latency statistics reported by transputer processes, by channel.
     pub reported: Vec<Option<ChannelStats>>,
     pub reported_forwarded: u64,
@@ -532,6 +537,7 @@ impl<S: Service> PlantActor<S> {
         plan: &Plan,
         plant: Plant,
         reference: &Reference,
+        logger: Option<Logger>,
     ) -> Result<Self, RunError> {
         let mut ports = Ports::<S>::new(isolation, Plan::PLANT)?;
         let n = plan.dof();
@@ -584,6 +590,8 @@ impl<S: Service> PlantActor<S> {
             record,
             got: vec![false; n],
             ready: vec![false; plan.topology.topology.nodes.len()],
+            logger,
+            pending: CycleRecord::default(),
             reported: vec![None; plan.channels.len()],
             reported_forwarded: 0,
             cycle: 0,
@@ -629,8 +637,20 @@ impl<S: Service> PlantActor<S> {
         r.true_qd.extend_from_slice(self.plant.true_velocity());
         r.reference
             .extend(self.setpoints.iter().map(|s| s.position));
+        let rec = &mut self.pending;
+        rec.cycle = k;
+        rec.t_ns = k * self.plan.period_ns;
+        rec.late_commands = 0;
+        for j in 0..n {
+            rec.true_position[j] = self.plant.true_position()[j];
+            rec.true_velocity[j] = self.plant.true_velocity()[j];
+            rec.reference_position[j] = self.setpoints[j].position;
+            rec.reference_velocity[j] = self.setpoints[j].velocity;
+        }
         for j in 0..n {
             let (q, qd) = self.plant.sample(j);
+            self.pending.measured_position[j] = q;
+            self.pending.measured_velocity[j] = qd;
             let mut p = Packet::new(kind::SENSE, j as u32, k).with_values(&[q, qd]);
             p.sent_virtual_ns = k * self.plan.period_ns;
             p.arrive_virtual_ns = p.sent_virtual_ns;
@@ -651,6 +671,7 @@ impl<S: Service> PlantActor<S> {
             &self.plan,
             self.cycle,
         );
+        let pending = &mut self.pending;
         let ready = &mut self.ready;
         let (reported, forwarded) = (&mut self.reported, &mut self.reported_forwarded);
         self.ports.drain(|p| {
@@ -681,8 +702,10 @@ impl<S: Service> PlantActor<S> {
             let j = p.channel as usize;
             got[j] = true;
             let at = p.arrive_virtual_ns as f64 * 1e-9;
+            pending.apply_ns[j] = p.arrive_virtual_ns;
             if p.arrive_virtual_ns > (cycle + 1) * plan.period_ns {
                 record.late_commands += 1;
+                pending.late_commands += 1;
             }
             plant.command(j, p.values[0], at);
             record
@@ -703,7 +726,8 @@ impl<S: Service> PlantActor<S> {
     }
 
     /// Advance the arm to the next control instant.
-    pub fn finish_cycle(&mut self) {
+    /// Advance the arm to the next control instant, and hand the cycle to the log.
+    pub fn finish_cycle(&mut self) -> Result<(), RunError> {
         self.plant.advance_period();
         self.record
             .commanded
@@ -711,8 +735,23 @@ impl<S: Service> PlantActor<S> {
         self.record
             .applied
             .extend_from_slice(self.plant.applied_torque());
+        if let Some(logger) = &self.logger {
+            let n = self.plan.dof();
+            self.pending.commanded_torque[..n].copy_from_slice(self.plant.commanded_torque());
+            self.pending.applied_torque[..n].copy_from_slice(self.plant.applied_torque());
+            logger
+                .record(&self.pending)
+                .map_err(|e| RunError(e.to_string()))?;
+        }
+        self.pending.overrun = false;
         self.got.fill(false);
         self.cycle += 1;
+        Ok(())
+    }
+
+    /// The log, to finish it (`None` without `--out`).
+    pub fn take_logger(&mut self) -> Option<Logger> {
+        self.logger.take()
     }
 
     pub fn wait(&self, timeout: Duration) -> Result<(), RunError> {
@@ -747,6 +786,7 @@ impl<S: Service> PlantActor<S> {
         let next = start + Duration::from_nanos((self.cycle + 1) * self.plan.period_ns);
         if Instant::now() > next {
             self.record.overruns += 1;
+            self.pending.overrun = true;
         }
     }
 }

@@ -10,6 +10,7 @@
 
 pub mod actors;
 pub mod config;
+pub mod log;
 pub mod messages;
 pub mod plan;
 pub mod run;

@@ -7,6 +7,8 @@ use iceoryx2::prelude::{Service, ipc, local};
 use xpdcs_plant::Plant;
 use xpdcs_topology::{BoundTopology, Workload};
 
+use xpdcs_log::Logger;
+
 use crate::RunError;
 use crate::actors::{ChannelStats, NodeActor, NodeReport, PlantActor, PlantRecord};
 use crate::config::Experiment;
@@ -59,6 +61,8 @@ pub struct RunOptions {
     pub pacing: Pacing,
     /// Overrides the experiment's duration.
     pub duration_s: Option<f64>,
+    /// Write an MCAP log of the run here.
+    pub log: Option<std::path::PathBuf>,
     /// Process isolation: how to start one transputer (the program and the arguments that
     /// rebuild this run's experiment); `--node`, `--prefix` and `--root` are appended.
     pub launcher: Option<Launcher>,
@@ -110,19 +114,25 @@ pub fn run(
         wake: options.isolation != IsolationMode::Inline,
         ..Isolation::unique()
     };
+    let log = match &options.log {
+        Some(path) => Some(crate::log::create(path, &plan, experiment, &options)?),
+        None => None,
+    };
     let started = Instant::now();
     let result = match options.isolation {
-        IsolationMode::Inline => inline(&isolation, &plan, experiment, options.pacing),
-        IsolationMode::Thread => threaded(&isolation, &plan, experiment, options.pacing),
+        IsolationMode::Inline => inline(&isolation, &plan, experiment, options.pacing, log),
+        IsolationMode::Thread => threaded(&isolation, &plan, experiment, options.pacing, log),
         IsolationMode::Process => match options.launcher.as_ref() {
-            Some(launcher) => processes(&isolation, &plan, experiment, options.pacing, launcher),
+            Some(launcher) => {
+                processes(&isolation, &plan, experiment, options.pacing, launcher, log)
+            }
             None => Err(RunError("process isolation needs a launcher".into())),
         },
     };
     isolation.remove();
     let finished = result?;
     let wall = started.elapsed().as_secs_f64();
-    let summary = Summary::new(
+    let mut summary = Summary::new(
         &plan,
         experiment,
         &options,
@@ -132,6 +142,10 @@ pub fn run(
         wall,
         duration,
     );
+    if let (Some(path), Some(counts)) = (&options.log, finished.log_counts) {
+        summary.log_file = Some(path.display().to_string());
+        summary.log_messages = Some(counts);
+    }
     Ok(RunOutcome {
         summary,
         isolation,
@@ -142,6 +156,8 @@ pub fn run(
 }
 
 struct Finished {
+    /// Messages per channel of the finished log, when there is one.
+    log_counts: Option<xpdcs_log::ChannelCounts>,
     record: PlantRecord,
     norms: xpdcs_control::ErrorNorms,
     reports: Vec<NodeReport>,
@@ -150,7 +166,11 @@ struct Finished {
 
 impl Finished {
     /// From in-process actors, whose raw samples are at hand.
-    fn local<S: Service>(plant: &PlantActor<S>, plan: &Plan, reports: Vec<NodeReport>) -> Self {
+    fn local<S: Service>(
+        plant: &mut PlantActor<S>,
+        plan: &Plan,
+        reports: Vec<NodeReport>,
+    ) -> Result<Self, RunError> {
         let channels = plan.channels.len();
         let mut stats = vec![None; channels];
         for r in &reports {
@@ -158,13 +178,25 @@ impl Finished {
                 stats[c] = stats[c].or(st);
             }
         }
-        Finished {
+        Ok(Finished {
+            log_counts: finish_log(plant)?,
             record: plant.record.clone(),
             norms: plant.norms.clone(),
             reports,
             stats,
-        }
+        })
     }
+}
+
+/// Finish the run's log, if it has one.
+fn finish_log<S: Service>(
+    plant: &mut PlantActor<S>,
+) -> Result<Option<xpdcs_log::ChannelCounts>, RunError> {
+    plant
+        .take_logger()
+        .map(Logger::finish)
+        .transpose()
+        .map_err(|e| RunError(e.to_string()))
 }
 
 /// The arm and the clock, as this run's experiment describes them.
@@ -172,6 +204,7 @@ fn plant_actor<S: Service>(
     isolation: &Isolation,
     plan: &Plan,
     experiment: &Experiment,
+    log: Option<Logger>,
 ) -> Result<PlantActor<S>, RunError> {
     let plant = Plant::new(
         &experiment.robot,
@@ -179,7 +212,7 @@ fn plant_actor<S: Service>(
         plan.topology.topology.rate_hz,
     )
     .map_err(|e| RunError(e.to_string()))?;
-    PlantActor::new(isolation, plan, plant, &experiment.reference)
+    PlantActor::new(isolation, plan, plant, &experiment.reference, log)
 }
 
 fn node_actor<S: Service>(
@@ -204,8 +237,9 @@ fn inline(
     plan: &Plan,
     experiment: &Experiment,
     pacing: Pacing,
+    log: Option<Logger>,
 ) -> Result<Finished, RunError> {
-    let mut plant = plant_actor::<local::Service>(isolation, plan, experiment)?;
+    let mut plant = plant_actor::<local::Service>(isolation, plan, experiment, log)?;
     let mut nodes = (0..plan.topology.topology.nodes.len())
         .map(|id| node_actor::<local::Service>(isolation, plan, id, experiment))
         .collect::<Result<Vec<_>, _>>()?;
@@ -254,11 +288,11 @@ fn inline(
         if pacing == Pacing::Realtime {
             plant.check_overrun(start);
         }
-        plant.finish_cycle();
+        plant.finish_cycle()?;
     }
     plant.stop()?;
     let reports = nodes.into_iter().map(NodeActor::into_report).collect();
-    Ok(Finished::local(&plant, plan, reports))
+    Finished::local(&mut plant, plan, reports)
 }
 
 fn stuck<S: Service>(plant: &PlantActor<S>, plan: &Plan) -> RunError {
@@ -349,7 +383,7 @@ fn lockstep<S: Service>(
         if pacing == Pacing::Realtime {
             plant.check_overrun(start);
         }
-        plant.finish_cycle();
+        plant.finish_cycle()?;
     }
     Ok(())
 }
@@ -360,8 +394,9 @@ fn threaded(
     plan: &Plan,
     experiment: &Experiment,
     pacing: Pacing,
+    log: Option<Logger>,
 ) -> Result<Finished, RunError> {
-    let mut plant = plant_actor::<local::Service>(isolation, plan, experiment)?;
+    let mut plant = plant_actor::<local::Service>(isolation, plan, experiment, log)?;
     let handles: Vec<_> = (0..plan.topology.topology.nodes.len())
         .map(|id| {
             let (isolation, plan, experiment) =
@@ -392,7 +427,7 @@ fn threaded(
     }
     stepped?;
     stopped?;
-    Ok(Finished::local(&plant, plan, reports))
+    Finished::local(&mut plant, plan, reports)
 }
 
 /// A process per transputer, supervised: a child that exits before the end stops the run
@@ -403,8 +438,9 @@ fn processes(
     experiment: &Experiment,
     pacing: Pacing,
     launcher: &Launcher,
+    log: Option<Logger>,
 ) -> Result<Finished, RunError> {
-    let mut plant = plant_actor::<ipc::Service>(isolation, plan, experiment)?;
+    let mut plant = plant_actor::<ipc::Service>(isolation, plan, experiment, log)?;
     let mut children: Vec<(usize, std::process::Child)> = Vec::new();
     for id in 0..plan.topology.topology.nodes.len() {
         let name = plan.topology.topology.nodes[id].name.clone();
@@ -467,6 +503,7 @@ fn processes(
         return Err(e);
     }
     let mut finished = Finished {
+        log_counts: finish_log(&mut plant)?,
         record: plant.record.clone(),
         norms: plant.norms.clone(),
         reports: Vec::new(),

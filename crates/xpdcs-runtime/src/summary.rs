@@ -58,6 +58,11 @@ pub struct Summary {
     /// FNV-1a of the bits of every true joint position and commanded torque, as hex: equal
     /// fingerprints mean bit-identical runs.
     pub trajectory_fnv1a: String,
+    /// The MCAP log and its message count per channel, when the run wrote one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub log_file: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub log_messages: Option<std::collections::BTreeMap<String, u64>>,
 }
 
 /// FNV-1a over the bit patterns of `values`.
@@ -149,6 +154,8 @@ impl Summary {
             } else {
                 0.0
             },
+            log_file: None,
+            log_messages: None,
             trajectory_fnv1a: format!(
                 "{:016x}",
                 fingerprint(record.true_q.iter().chain(&record.commanded))
@@ -223,6 +230,14 @@ impl Summary {
             "wall time {:.3} s, {:.1} simulated seconds per wall second",
             self.wall_s, self.realtime_factor
         );
+        if let (Some(file), Some(counts)) = (&self.log_file, &self.log_messages) {
+            let total: u64 = counts.values().sum();
+            let _ = writeln!(
+                s,
+                "log: {file} ({total} messages on {} channels)",
+                counts.len()
+            );
+        }
         s
     }
 }

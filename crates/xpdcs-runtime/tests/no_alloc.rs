@@ -32,6 +32,7 @@ fn allocations_of_a_run(seconds: f64, law: LawName) -> (usize, usize) {
         isolation: IsolationMode::Inline,
         pacing: Pacing::Fast,
         duration_s: Some(seconds),
+        log: None,
         launcher: None,
     };
     exclude_size(ICEORYX2_SAMPLE_RC);

@@ -30,6 +30,7 @@ fn run_file(
         isolation,
         pacing: Pacing::Fast,
         duration_s: Some(duration_s),
+        log: None,
         launcher: None,
     };
     xpdcs_runtime::run(bound, experiment, options).unwrap_or_else(|e| panic!("{e}"))
@@ -169,6 +170,7 @@ fn realtime_pacing_reports_jitter_and_overruns() {
         isolation: IsolationMode::Inline,
         pacing: Pacing::Realtime,
         duration_s: Some(2.0),
+        log: None,
         launcher: None,
     };
     let out = xpdcs_runtime::run(t.bind(&names).unwrap(), &e, options).unwrap();

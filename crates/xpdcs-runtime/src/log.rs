@@ -1,0 +1,92 @@
+//! The run's MCAP log: its header (metadata, attachments, the robot for the 3-D view).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use xpdcs_dynamics::nalgebra::Isometry3;
+use xpdcs_log::{FrameTransform, LogHeader, Logger};
+
+use crate::RunError;
+use crate::config::Experiment;
+use crate::plan::Plan;
+use crate::run::RunOptions;
+
+/// Open the log of this run.
+pub fn create(
+    path: &Path,
+    plan: &Plan,
+    experiment: &Experiment,
+    options: &RunOptions,
+) -> Result<Logger, RunError> {
+    let robot = &experiment.robot;
+    let topology = &plan.topology.topology;
+    let read = |p: &Path| std::fs::read(p).map_err(|e| RunError(format!("{}: {e}", p.display())));
+    let urdf = read(&experiment.robot_path)?;
+    let mut metadata = BTreeMap::new();
+    for (k, v) in [
+        ("xpdcs_version", env!("CARGO_PKG_VERSION").to_string()),
+        ("topology", topology.name.clone()),
+        ("robot", robot.name.clone()),
+        ("law", experiment.controller.kind().as_str().to_string()),
+        ("isolation", options.isolation.as_str().to_string()),
+        ("pacing", options.pacing.as_str().to_string()),
+        ("rate_hz", topology.rate_hz.to_string()),
+        ("cycles", plan.cycles.to_string()),
+        ("plant_substeps", experiment.plant.substeps.to_string()),
+        ("seed", "none: runs are deterministic".to_string()),
+        ("joints", robot.joint_names().collect::<Vec<_>>().join(",")),
+    ] {
+        metadata.insert(k.to_string(), v);
+    }
+    let attachments = vec![
+        (
+            "topology.toml".to_string(),
+            "application/toml".to_string(),
+            read(&topology.source)?,
+        ),
+        (
+            "experiment.toml".to_string(),
+            "application/toml".to_string(),
+            experiment.text.clone().into_bytes(),
+        ),
+        (
+            "robot.urdf".to_string(),
+            "application/xml".to_string(),
+            urdf.clone(),
+        ),
+    ];
+    // /tf: each URDF link in its parent link's frame, so the 3-D panel moves the model.
+    let kinematics_robot = robot.clone();
+    let mut ws = kinematics_robot.workspace();
+    let kinematics = Box::new(move |q: &[f64], out: &mut Vec<FrameTransform>| {
+        let poses = kinematics_robot.forward_kinematics(&mut ws, q);
+        out.clear();
+        for (i, link) in kinematics_robot.links.iter().enumerate() {
+            let Some(parent) = &link.parent_link else {
+                continue;
+            };
+            let p = kinematics_robot
+                .links
+                .iter()
+                .position(|l| &l.name == parent)
+                .expect("parents are links");
+            let relative: Isometry3<f64> = poses[p].inverse() * poses[i];
+            let (t, r) = (relative.translation.vector, relative.rotation);
+            out.push(FrameTransform {
+                parent: parent.clone(),
+                child: link.name.clone(),
+                translation: [t.x, t.y, t.z],
+                rotation: [r.i, r.j, r.k, r.w],
+            });
+        }
+    });
+    let header = LogHeader {
+        joint_names: robot.joint_names().map(str::to_string).collect(),
+        metadata,
+        attachments,
+        robot_description: String::from_utf8_lossy(&urdf).into_owned(),
+        kinematics: Some(kinematics),
+        rate_hz: topology.rate_hz,
+    };
+    Logger::create(path, header).map_err(|e| RunError(e.to_string()))
+}

@@ -61,6 +61,41 @@ fn runtime(c: &mut Criterion) {
         }
     }
     group.finish();
+    // Logging: the same 10 s run with and without an MCAP log, side by side.
+    let mut e = Experiment::load(&repo("configs/fig4.toml"), None, Some(LawName::Nlct)).unwrap();
+    e.plant.model = ArmModel::Rapier;
+    let log = std::env::temp_dir().join(format!("xpdcs-bench-{}.mcap", std::process::id()));
+    let t = Topology::load(&repo("topologies/star.toml")).unwrap();
+    let names: Vec<&str> = e.robot.joint_names().collect();
+    let timed = |log: Option<PathBuf>| {
+        let options = RunOptions {
+            isolation: IsolationMode::Inline,
+            pacing: Pacing::Fast,
+            duration_s: Some(10.0),
+            log,
+            launcher: None,
+        };
+        xpdcs_runtime::run(t.clone().bind(&names).unwrap(), &e, options)
+            .unwrap()
+            .summary
+            .wall_s
+    };
+    let (mut plain, mut logged) = (Vec::new(), Vec::new());
+    for _ in 0..5 {
+        plain.push(timed(None));
+        logged.push(timed(Some(log.clone())));
+    }
+    plain.sort_by(f64::total_cmp);
+    logged.sort_by(f64::total_cmp);
+    let bytes = std::fs::metadata(&log).map(|m| m.len()).unwrap_or(0);
+    std::fs::remove_file(&log).ok();
+    println!(
+        "logging (rapier/inline, median of 5): {:.2} us per cycle on the run's thread ({:.3} s vs {:.3} s for 8000 cycles); {:.0} kB per simulated second",
+        (logged[2] - plain[2]) / 8000.0 * 1e6,
+        logged[2],
+        plain[2],
+        bytes as f64 / 10.0 / 1e3
+    );
     let exe = repo("target/release/xpdcs");
     if exe.exists() {
         let out = std::process::Command::new(&exe)

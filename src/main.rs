@@ -36,6 +36,12 @@ enum Command {
     /// Prints per-joint tracking (the paper's eq. 11 L2, RMS, max), per-channel latency
     /// (modeled and measured), late commands, overruns and the real-time factor.
     Run(commands::run::RunArgs),
+    /// Recompute a run's summary from its MCAP log alone (`xpdcs run --out`).
+    ///
+    /// Tracking norms come from the logged errors, late commands and overruns from the
+    /// schedule, latency from the end-of-run records. Exits 2 on a file that is not an
+    /// xpdcs run log, truncated, or unfinished.
+    Report(commands::report::ReportArgs),
     /// One transputer of a process-isolated run; `xpdcs run --isolation process` starts these.
     #[command(hide = true)]
     Node(commands::run::NodeArgs),
@@ -48,6 +54,7 @@ fn main() -> ExitCode {
         Command::Check(args) => commands::check::run(&args),
         Command::Run(args) => commands::run::run(&args),
         Command::Node(args) => commands::run::node(&args),
+        Command::Report(args) => commands::report::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -48,3 +48,48 @@ fn a_run_log_reads_back_with_every_message() {
     }
     assert_eq!(counts.get("/robot_description"), Some(&1));
 }
+
+/// SIGINT and SIGTERM end a run with an error and a finished, readable log.
+#[test]
+fn signals_leave_a_finished_log() {
+    for signal in ["INT", "TERM"] {
+        let log =
+            std::env::temp_dir().join(format!("xpdcs-sig{signal}-{}.mcap", std::process::id()));
+        let run = std::process::Command::new(env!("CARGO_BIN_EXE_xpdcs"))
+            .args([
+                "run",
+                "topologies/star.toml",
+                "--pacing",
+                "realtime",
+                "--duration",
+                "30",
+                "--out",
+                log.to_str().unwrap(),
+            ])
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(800));
+        let sent = std::process::Command::new("kill")
+            .args([&format!("-{signal}"), &run.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(sent.success());
+        let out = run.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "SIG{signal}: {err}");
+        assert!(
+            err.contains("interrupted by a signal"),
+            "SIG{signal}: {err}"
+        );
+        let counts = read_log(&log);
+        std::fs::remove_file(&log).ok();
+        let cycles = counts["/joint_states"];
+        assert!(
+            cycles > 64 && cycles < 24000,
+            "SIG{signal}: {cycles} cycles logged"
+        );
+    }
+}

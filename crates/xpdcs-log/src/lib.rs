@@ -50,6 +50,36 @@ pub struct CycleRecord {
     pub overrun: bool,
 }
 
+/// Measured latency of one logical channel over the run (`/net/latency`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChannelLatency {
+    pub channel: String,
+    pub messages: u64,
+    pub modeled_s: f64,
+    pub measured_p50_s: f64,
+    pub measured_p99_s: f64,
+    pub measured_max_s: f64,
+}
+
+/// The end of a run (`/run/end`): what only the run knows, so a report can repeat its summary.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunEnd {
+    pub wall_s: f64,
+    pub realtime_factor: f64,
+    pub slack_s: f64,
+    pub trajectory_fnv1a: String,
+}
+
+/// What travels to the logger thread. A cycle travels by value: boxing it would allocate on
+/// the control path, and the queue's slots are sized for it once.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq)]
+enum Item {
+    Cycle(CycleRecord),
+    Latency(ChannelLatency),
+    End(RunEnd),
+}
+
 /// A frame of the robot for `/tf`: its parent, and its pose in the parent as a function of
 /// the joint positions, computed by the caller's kinematics.
 pub type Kinematics = Box<dyn FnMut(&[f64], &mut Vec<FrameTransform>) + Send>;
@@ -142,6 +172,18 @@ pub mod schema {
         r#"{"type":"object","properties":{"transforms":{"type":"array","items":{"type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}},"required":["sec","nsec"]},"parent_frame_id":{"type":"string"},"child_frame_id":{"type":"string"},"translation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}},"required":["x","y","z"]},"rotation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}},"required":["x","y","z","w"]}},"required":["timestamp","parent_frame_id","child_frame_id","translation","rotation"]}}},"required":["transforms"]}"#,
     );
 
+    pub const LATENCY: (&str, &str, &str) = (
+        "/net/latency",
+        "xpdcs.ChannelLatency",
+        r#"{"type":"object","properties":{"channel":{"type":"string"},"messages":{"type":"integer"},"modeled_s":{"type":"number"},"measured_p50_s":{"type":"number"},"measured_p99_s":{"type":"number"},"measured_max_s":{"type":"number"}},"required":["channel","messages","modeled_s","measured_p50_s","measured_p99_s","measured_max_s"]}"#,
+    );
+
+    pub const RUN_END: (&str, &str, &str) = (
+        "/run/end",
+        "xpdcs.RunEnd",
+        r#"{"type":"object","properties":{"wall_s":{"type":"number"},"realtime_factor":{"type":"number"},"slack_s":{"type":"number"},"trajectory_fnv1a":{"type":"string"}},"required":["wall_s","realtime_factor","slack_s","trajectory_fnv1a"]}"#,
+    );
+
     pub const ROBOT_DESCRIPTION: (&str, &str, &str) = (
         "/robot_description",
         "std_msgs/String",
@@ -159,6 +201,8 @@ struct Writer {
     kinematics: Option<Kinematics>,
     frames: Vec<FrameTransform>,
     flush_every: u64,
+    /// Virtual time of the last cycle, for the end-of-run records.
+    last_ns: u64,
 }
 
 impl Writer {
@@ -188,6 +232,8 @@ impl Writer {
         let mut channels = Vec::new();
         let mut all: Vec<(&str, &str, &str)> = schema::CHANNELS.to_vec();
         all.push(schema::ROBOT_DESCRIPTION);
+        all.push(schema::LATENCY);
+        all.push(schema::RUN_END);
         if header.kinematics.is_some() {
             all.push(schema::TF);
         }
@@ -209,6 +255,7 @@ impl Writer {
             kinematics: header.kinematics,
             frames: Vec::new(),
             flush_every: header.rate_hz.round().max(1.0) as u64,
+            last_ns: 0,
         };
         writer.write(
             "/robot_description",
@@ -261,6 +308,7 @@ impl Writer {
     }
 
     fn cycle(&mut self, r: &CycleRecord) -> Result<(), LogError> {
+        self.last_ns = r.t_ns;
         let n = self.joint_names.len();
         let seq = r.cycle as u32;
         let t = r.t_ns;
@@ -317,12 +365,30 @@ impl Writer {
         Ok(())
     }
 
-    fn run(mut self, queue: Receiver<CycleRecord>) -> Result<ChannelCounts, LogError> {
+    fn item(&mut self, item: &Item) -> Result<(), LogError> {
+        let t = self.last_ns;
+        match item {
+            Item::Cycle(r) => self.cycle(r),
+            Item::Latency(l) => {
+                let v = json!({
+                    "channel": l.channel, "messages": l.messages, "modeled_s": l.modeled_s,
+                    "measured_p50_s": l.measured_p50_s, "measured_p99_s": l.measured_p99_s, "measured_max_s": l.measured_max_s,
+                });
+                self.write("/net/latency", 0, t, t, &v)
+            }
+            Item::End(e) => {
+                let v = json!({ "wall_s": e.wall_s, "realtime_factor": e.realtime_factor, "slack_s": e.slack_s, "trajectory_fnv1a": e.trajectory_fnv1a });
+                self.write("/run/end", 0, t, t, &v)
+            }
+        }
+    }
+
+    fn run(mut self, queue: Receiver<Item>) -> Result<ChannelCounts, LogError> {
         // The queue closes when the run ends, fails or unwinds: finish whatever happened.
         let mut result = Ok(());
-        for record in queue {
+        for item in queue {
             if result.is_ok() {
-                result = self.cycle(&record);
+                result = self.item(&item);
             }
         }
         self.mcap.finish().map_err(|e| mcap_error(&self.path, e))?;
@@ -332,7 +398,7 @@ impl Writer {
 
 /// The handle the run keeps: hand it cycles, finish it at the end.
 pub struct Logger {
-    queue: Option<SyncSender<CycleRecord>>,
+    queue: Option<SyncSender<Item>>,
     thread: Option<JoinHandle<Result<ChannelCounts, LogError>>>,
     path: PathBuf,
 }
@@ -366,12 +432,26 @@ impl Logger {
         })
     }
 
-    /// Hand one cycle to the logger (waits only if it is 8 simulated seconds behind).
-    pub fn record(&self, record: &CycleRecord) -> Result<(), LogError> {
+    fn send(&self, item: Item) -> Result<(), LogError> {
         let queue = self.queue.as_ref().expect("records come before finish");
         queue
-            .send(*record)
+            .send(item)
             .map_err(|_| LogError(format!("{}: the logger stopped", self.path.display())))
+    }
+
+    /// Hand one cycle to the logger (waits only if it is 8 simulated seconds behind).
+    pub fn record(&self, record: &CycleRecord) -> Result<(), LogError> {
+        self.send(Item::Cycle(*record))
+    }
+
+    /// Record a channel's measured latency over the run (after the last cycle).
+    pub fn latency(&self, latency: ChannelLatency) -> Result<(), LogError> {
+        self.send(Item::Latency(latency))
+    }
+
+    /// Record the end of the run (after the last cycle).
+    pub fn end(&self, end: RunEnd) -> Result<(), LogError> {
+        self.send(Item::End(end))
     }
 
     /// Write the summary and footer; returns the message count of each channel.

@@ -539,7 +539,11 @@ impl<S: Service> PlantActor<S> {
         reference: &Reference,
         logger: Option<Logger>,
     ) -> Result<Self, RunError> {
-        let mut ports = Ports::<S>::new(isolation, Plan::PLANT)?;
+        let mut ports = Ports::<S>::with_signals(
+            isolation,
+            Plan::PLANT,
+            iceoryx2::prelude::SignalHandlingMode::HandleTerminationRequests,
+        )?;
         let n = plan.dof();
         for j in 0..n {
             ports.listen(&Plan::drive_service(j))?;
@@ -622,9 +626,13 @@ impl<S: Service> PlantActor<S> {
             .collect()
     }
 
-    /// Sample every joint at t_k and release the cycle.
+    /// Sample every joint at t_k and release the cycle. A SIGINT or SIGTERM (checked every
+    /// 64 cycles) ends the run here with an error; the log is finished on the way out.
     pub fn release(&mut self) -> Result<(), RunError> {
         let k = self.cycle;
+        if k.is_multiple_of(64) {
+            self.check_signals()?;
+        }
         let t = k as f64 * self.plan.period();
         let n = self.plan.dof();
         self.reference.sample(t, &mut self.setpoints);
@@ -658,6 +666,17 @@ impl<S: Service> PlantActor<S> {
         }
         if let Some(tick) = &self.tick {
             tick.send(Packet::new(kind::TICK, 0, k))?;
+        }
+        Ok(())
+    }
+
+    /// An error if SIGINT or SIGTERM arrived.
+    pub fn check_signals(&self) -> Result<(), RunError> {
+        if crate::transport::termination_requested() {
+            return Err(RunError(format!(
+                "interrupted by a signal during cycle {}; the run stopped and its log was finished",
+                self.cycle
+            )));
         }
         Ok(())
     }
@@ -779,6 +798,7 @@ impl<S: Service> PlantActor<S> {
             .saturating_duration_since(deadline)
             .as_nanos() as i64;
         self.record.jitter_ns.push(late);
+        self.pending.jitter_ns = late;
     }
 
     /// Realtime pacing: a cycle whose commands came in after the next deadline overran.

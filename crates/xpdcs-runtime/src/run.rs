@@ -130,7 +130,7 @@ pub fn run(
         },
     };
     isolation.remove();
-    let finished = result?;
+    let mut finished = result?;
     let wall = started.elapsed().as_secs_f64();
     let mut summary = Summary::new(
         &plan,
@@ -142,9 +142,9 @@ pub fn run(
         wall,
         duration,
     );
-    if let (Some(path), Some(counts)) = (&options.log, finished.log_counts) {
+    if let (Some(path), Some(logger)) = (&options.log, finished.logger.take()) {
+        summary.log_messages = Some(end_log(logger, &summary)?);
         summary.log_file = Some(path.display().to_string());
-        summary.log_messages = Some(counts);
     }
     Ok(RunOutcome {
         summary,
@@ -155,9 +155,36 @@ pub fn run(
     })
 }
 
+/// Write what only the end of the run knows, so `xpdcs report` can repeat the summary, and
+/// finish the file; returns its message count per channel.
+fn end_log(logger: Logger, summary: &Summary) -> Result<xpdcs_log::ChannelCounts, RunError> {
+    let failed = |e: xpdcs_log::LogError| RunError(e.to_string());
+    for c in &summary.channels {
+        logger
+            .latency(xpdcs_log::ChannelLatency {
+                channel: c.channel.clone(),
+                messages: c.messages as u64,
+                modeled_s: c.modeled_s,
+                measured_p50_s: c.measured_p50_s,
+                measured_p99_s: c.measured_p99_s,
+                measured_max_s: c.measured_max_s,
+            })
+            .map_err(failed)?;
+    }
+    logger
+        .end(xpdcs_log::RunEnd {
+            wall_s: summary.wall_s,
+            realtime_factor: summary.realtime_factor,
+            slack_s: summary.slack_s,
+            trajectory_fnv1a: summary.trajectory_fnv1a.clone(),
+        })
+        .map_err(failed)?;
+    logger.finish().map_err(failed)
+}
+
 struct Finished {
-    /// Messages per channel of the finished log, when there is one.
-    log_counts: Option<xpdcs_log::ChannelCounts>,
+    /// The run's log, still open for the end-of-run records.
+    logger: Option<Logger>,
     record: PlantRecord,
     norms: xpdcs_control::ErrorNorms,
     reports: Vec<NodeReport>,
@@ -179,24 +206,13 @@ impl Finished {
             }
         }
         Ok(Finished {
-            log_counts: finish_log(plant)?,
+            logger: plant.take_logger(),
             record: plant.record.clone(),
             norms: plant.norms.clone(),
             reports,
             stats,
         })
     }
-}
-
-/// Finish the run's log, if it has one.
-fn finish_log<S: Service>(
-    plant: &mut PlantActor<S>,
-) -> Result<Option<xpdcs_log::ChannelCounts>, RunError> {
-    plant
-        .take_logger()
-        .map(Logger::finish)
-        .transpose()
-        .map_err(|e| RunError(e.to_string()))
 }
 
 /// The arm and the clock, as this run's experiment describes them.
@@ -374,6 +390,7 @@ fn lockstep<S: Service>(
         plant.release()?;
         let since = Instant::now();
         while !plant.poll()? {
+            plant.check_signals()?;
             supervise(plant.cycle())?;
             if since.elapsed() > STALL {
                 return Err(stuck(plant, plan));
@@ -503,7 +520,7 @@ fn processes(
         return Err(e);
     }
     let mut finished = Finished {
-        log_counts: finish_log(&mut plant)?,
+        logger: plant.take_logger(),
         record: plant.record.clone(),
         norms: plant.norms.clone(),
         reports: Vec::new(),

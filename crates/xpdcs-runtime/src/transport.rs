@@ -126,10 +126,20 @@ const BUFFER: usize = 64;
 impl<S: Service> Ports<S> {
     /// A node for actor `name`, listening on its wake-up event.
     pub fn new(isolation: &Isolation, name: &str) -> Result<Self, RunError> {
+        Self::with_signals(isolation, name, SignalHandlingMode::Disabled)
+    }
+
+    /// A node that takes over SIGINT and SIGTERM (the plant's: it ends the run cleanly and
+    /// finishes the log; see [`termination_requested`]).
+    pub fn with_signals(
+        isolation: &Isolation,
+        name: &str,
+        signals: SignalHandlingMode,
+    ) -> Result<Self, RunError> {
         let config = isolation.config()?;
         let node = NodeBuilder::new()
             .config(&config)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .signal_handling_mode(signals)
             .create::<S>()
             .map_err(|e| RunError::transport(&format!("node {name}"), e))?;
         let listener = event_service(&node, &wake_name(name))?
@@ -210,6 +220,11 @@ fn subscribers_of(service: &str) -> usize {
     } else {
         1
     }
+}
+
+/// Whether SIGINT or SIGTERM arrived since a node took them over.
+pub fn termination_requested() -> bool {
+    iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
 }
 
 fn wake_name(actor: &str) -> String {

@@ -1,0 +1,99 @@
+//! `xpdcs report` repeats the run's summary from the log alone, and refuses what is not one.
+
+mod common;
+
+use common::{stderr, xpdcs};
+
+fn temp(name: &str) -> std::path::PathBuf {
+    std::env::temp_dir().join(format!("xpdcs-report-{}-{name}", std::process::id()))
+}
+
+#[test]
+fn report_equals_run() {
+    for (isolation, pacing) in [("inline", "fast"), ("thread", "realtime")] {
+        let log = temp(&format!("{isolation}.mcap"));
+        let path = log.to_str().unwrap();
+        let run = xpdcs(&[
+            "run",
+            "topologies/chain.toml",
+            "--controller",
+            "anlct",
+            "--duration",
+            "1",
+            "--isolation",
+            isolation,
+            "--pacing",
+            pacing,
+            "--out",
+            path,
+            "--json",
+        ]);
+        assert!(run.status.success(), "{}", stderr(&run));
+        let report = xpdcs(&["report", path, "--json"]);
+        assert!(report.status.success(), "{}", stderr(&report));
+        std::fs::remove_file(&log).ok();
+        let (a, b): (serde_json::Value, serde_json::Value) = (
+            serde_json::from_slice(&run.stdout).unwrap(),
+            serde_json::from_slice(&report.stdout).unwrap(),
+        );
+        assert_eq!(a, b, "{isolation}/{pacing}: report differs from run");
+        assert!(a["joints"][0]["rms"].as_f64().unwrap() > 0.0);
+    }
+}
+
+#[test]
+fn what_is_not_a_finished_run_log_exits_2() {
+    let text = temp("text.mcap");
+    std::fs::write(&text, "just text").unwrap();
+    let full = temp("full.mcap");
+    let run = xpdcs(&[
+        "run",
+        "topologies/star.toml",
+        "--duration",
+        "1",
+        "--out",
+        full.to_str().unwrap(),
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let bytes = std::fs::read(&full).unwrap();
+    let truncated = temp("truncated.mcap");
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    // A valid MCAP file that is not an xpdcs log.
+    let foreign = temp("foreign.mcap");
+    {
+        let mut w = mcap::Writer::new(std::io::BufWriter::new(
+            std::fs::File::create(&foreign).unwrap(),
+        ))
+        .unwrap();
+        let schema = w.add_schema("x", "jsonschema", b"{}").unwrap();
+        let channel = w
+            .add_channel(schema, "/other", "json", &Default::default())
+            .unwrap();
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: 0,
+            log_time: 1,
+            publish_time: 1,
+        };
+        w.write_to_known_channel(&header, b"{}").unwrap();
+        w.finish().unwrap();
+    }
+    for (file, needle) in [
+        (&text, "not an MCAP file"),
+        (&truncated, "mcap recover"),
+        (&foreign, "is this an xpdcs run log?"),
+        (&temp("missing.mcap"), "cannot read the file"),
+    ] {
+        let out = xpdcs(&["report", file.to_str().unwrap()]);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{}: {err}", file.display());
+        assert!(
+            err.contains(needle) && !err.contains("panicked"),
+            "{}: {err}",
+            file.display()
+        );
+    }
+    for f in [text, full, truncated, foreign] {
+        std::fs::remove_file(f).ok();
+    }
+}

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{read_log, xpdcs};
+use common::{read_log, wait_for_size, xpdcs};
 
 #[test]
 fn a_run_log_reads_back_with_every_message() {
@@ -71,7 +71,7 @@ fn signals_leave_a_finished_log() {
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap();
-        std::thread::sleep(std::time::Duration::from_millis(800));
+        wait_for_size(&log, 100_000, std::time::Duration::from_secs(20));
         let sent = std::process::Command::new("kill")
             .args([&format!("-{signal}"), &run.id().to_string()])
             .status()

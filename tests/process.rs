@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{read_log, xpdcs};
+use common::{read_log, wait_for_size, xpdcs};
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -90,7 +90,7 @@ fn killing_a_transputer_ends_the_run_with_a_clear_error() {
         3,
         "the launcher started one process per transputer"
     );
-    std::thread::sleep(Duration::from_millis(700));
+    wait_for_size(&log, 100_000, Duration::from_secs(20));
     let victim = kids[1];
     let cmdline = std::fs::read_to_string(format!("/proc/{victim}/cmdline"))
         .unwrap()
@@ -138,7 +138,7 @@ fn killing_a_transputer_ends_the_run_with_a_clear_error() {
     std::fs::remove_file(&log).ok();
     let cycles = counts["/joint_states"];
     assert!(
-        cycles > 100 && cycles < 24000,
+        (100..24000).contains(&cycles),
         "{cycles} cycles logged before the kill"
     );
 }

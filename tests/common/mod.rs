@@ -39,3 +39,18 @@ pub fn read_log(path: &std::path::Path) -> std::collections::BTreeMap<String, u6
     }
     counts
 }
+
+/// Wait until `path` holds at least `bytes`. A run's log starts with a header of about
+/// 14 kB (attachments, the URDF) and grows by about 260 kB per simulated second as its
+/// compressed chunk streams out: proof that cycles are running, whatever the machine's load.
+pub fn wait_for_size(path: &std::path::Path, bytes: u64, timeout: std::time::Duration) {
+    let by = std::time::Instant::now() + timeout;
+    while std::fs::metadata(path).map_or(0, |m| m.len()) < bytes {
+        assert!(
+            std::time::Instant::now() < by,
+            "{} did not reach {bytes} bytes in {timeout:?}",
+            path.display()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}

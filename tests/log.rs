@@ -39,6 +39,8 @@ fn a_run_log_reads_back_with_every_message() {
         "/torque",
         "/sched/cycle",
         "/tf",
+        "/net/messages",
+        "/anlct/params",
     ] {
         assert_eq!(
             counts.get(topic),

@@ -82,6 +82,10 @@ fn launcher(args: &RunArgs, config: &Path) -> Result<xpdcs_runtime::Launcher, Cl
     if let Some(r) = &args.robot {
         node.extend(["--robot".into(), r.display().to_string()]);
     }
+    if args.out.is_some() {
+        // Every transputer's plan must agree on whether the controller reports to the log.
+        node.push("--logging".into());
+    }
     if let Some(l) = args.controller {
         node.extend([
             "--controller".into(),
@@ -113,6 +117,9 @@ pub struct NodeArgs {
     /// The transputer to run (a node name of the topology).
     #[arg(long)]
     pub node: String,
+    /// The run is logged (the controller reports its estimates to the plant).
+    #[arg(long)]
+    pub logging: bool,
     /// The run's iceoryx2 prefix and root directory, as the launcher made them.
     #[arg(long)]
     pub prefix: String,
@@ -136,7 +143,8 @@ pub fn node(args: &NodeArgs) -> Result<(), CliError> {
     })?;
     let duration = args.duration.unwrap_or(experiment.duration_s);
     let plan =
-        xpdcs_runtime::plan::Plan::new(bound, &xpdcs_runtime::run::workload(&experiment), duration);
+        xpdcs_runtime::plan::Plan::new(bound, &xpdcs_runtime::run::workload(&experiment), duration)
+            .with_logging(args.logging);
     let isolation = xpdcs_runtime::Isolation {
         prefix: args.prefix.clone(),
         root: args.root.clone(),

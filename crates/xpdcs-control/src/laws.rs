@@ -290,6 +290,23 @@ impl Controller {
         }
     }
 
+    /// How [`Controller::write_estimates`] lays its values out, for logs.
+    pub fn estimate_layout(&self) -> &'static str {
+        match &self.law {
+            Law::Anlct {
+                form: Factorization::Planar(_),
+                ..
+            } => "planar: M^ (n x (P+1)n) then C^ (n x Pn), each column-major (paper eq. 4-8)",
+            Law::Anlct {
+                form: Factorization::Regressor { .. },
+                ..
+            } => {
+                "regressor: per body [m, m c_x, m c_y, m c_z, Ixx, Ixy, Ixz, Iyy, Iyz, Izz] about the body frame"
+            }
+            _ => "none",
+        }
+    }
+
     /// Number of values [`Controller::write_estimates`] writes.
     pub fn estimate_count(&self) -> usize {
         match &self.law {

@@ -21,14 +21,19 @@ use serde_json::{Value, json};
 /// Joints a record can carry.
 pub const MAX_JOINTS: usize = 8;
 
+/// ANLCT estimates a record can carry (the 6-DoF regressor form has 60, the 3-link planar
+/// form 63).
+pub const MAX_ESTIMATES: usize = 64;
+
 /// 2000-01-01T00:00:00Z in ns since the Unix epoch: a non-zero, fixed origin of log time.
 pub const EPOCH_NS: u64 = 946_684_800_000_000_000;
 
-/// Cycles buffered between the plant and the logger: 8 simulated seconds at 800 Hz.
-const QUEUE: usize = 6400;
+/// Cycles buffered between the plant and the logger: 4 simulated seconds at 800 Hz
+/// (about 6 MB of preallocated slots).
+const QUEUE: usize = 3200;
 
 /// Everything the log records of one control cycle.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CycleRecord {
     pub cycle: u64,
     /// Virtual time of the sample, ns.
@@ -44,6 +49,12 @@ pub struct CycleRecord {
     pub applied_torque: [f64; MAX_JOINTS],
     /// Virtual time each command of this cycle took effect, ns.
     pub apply_ns: [u64; MAX_JOINTS],
+    /// Wall-clock latency through iceoryx2 of this cycle's state (at the controller) and
+    /// torque (at the actuator) messages, ns.
+    pub state_latency_ns: [u64; MAX_JOINTS],
+    pub torque_latency_ns: [u64; MAX_JOINTS],
+    /// ANLCT's parameter estimates after this cycle (`LogHeader::estimates` says how many).
+    pub estimates: [f64; MAX_ESTIMATES],
     pub late_commands: u32,
     /// Realtime pacing: release jitter, ns, and whether the cycle overran.
     pub jitter_ns: i64,
@@ -80,6 +91,30 @@ enum Item {
     End(RunEnd),
 }
 
+impl Default for CycleRecord {
+    fn default() -> Self {
+        CycleRecord {
+            cycle: 0,
+            t_ns: 0,
+            true_position: [0.0; MAX_JOINTS],
+            true_velocity: [0.0; MAX_JOINTS],
+            measured_position: [0.0; MAX_JOINTS],
+            measured_velocity: [0.0; MAX_JOINTS],
+            reference_position: [0.0; MAX_JOINTS],
+            reference_velocity: [0.0; MAX_JOINTS],
+            commanded_torque: [0.0; MAX_JOINTS],
+            applied_torque: [0.0; MAX_JOINTS],
+            apply_ns: [0; MAX_JOINTS],
+            state_latency_ns: [0; MAX_JOINTS],
+            torque_latency_ns: [0; MAX_JOINTS],
+            estimates: [0.0; MAX_ESTIMATES],
+            late_commands: 0,
+            jitter_ns: 0,
+            overrun: false,
+        }
+    }
+}
+
 /// A frame of the robot for `/tf`: its parent, and its pose in the parent as a function of
 /// the joint positions, computed by the caller's kinematics.
 pub type Kinematics = Box<dyn FnMut(&[f64], &mut Vec<FrameTransform>) + Send>;
@@ -105,6 +140,11 @@ pub struct LogHeader {
     pub robot_description: String,
     /// Poses of the robot's links for `/tf`.
     pub kinematics: Option<Kinematics>,
+    /// ANLCT: how many estimates each cycle carries, and their layout (for `/anlct/params`).
+    pub estimates: Option<(usize, String)>,
+    /// Modeled latency of each joint's state and torque message, s.
+    pub modeled_state_s: Vec<f64>,
+    pub modeled_torque_s: Vec<f64>,
     pub rate_hz: f64,
 }
 
@@ -172,6 +212,18 @@ pub mod schema {
         r#"{"type":"object","properties":{"transforms":{"type":"array","items":{"type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}},"required":["sec","nsec"]},"parent_frame_id":{"type":"string"},"child_frame_id":{"type":"string"},"translation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}},"required":["x","y","z"]},"rotation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}},"required":["x","y","z","w"]}},"required":["timestamp","parent_frame_id","child_frame_id","translation","rotation"]}}},"required":["transforms"]}"#,
     );
 
+    pub const PARAMS: (&str, &str, &str) = (
+        "/anlct/params",
+        "xpdcs.AnlctParams",
+        r#"{"type":"object","properties":{"layout":{"type":"string"},"theta":{"type":"array","items":{"type":"number"}}},"required":["layout","theta"]}"#,
+    );
+
+    pub const MESSAGE_LATENCY: (&str, &str, &str) = (
+        "/net/messages",
+        "xpdcs.MessageLatency",
+        r#"{"type":"object","description":"per channel of this cycle: modeled and measured (wall clock through iceoryx2) latency, s","additionalProperties":{"type":"object","properties":{"modeled_s":{"type":"number"},"measured_s":{"type":"number"}},"required":["modeled_s","measured_s"]}}"#,
+    );
+
     pub const LATENCY: (&str, &str, &str) = (
         "/net/latency",
         "xpdcs.ChannelLatency",
@@ -203,6 +255,9 @@ struct Writer {
     flush_every: u64,
     /// Virtual time of the last cycle, for the end-of-run records.
     last_ns: u64,
+    estimates: Option<(usize, String)>,
+    modeled_state_s: Vec<f64>,
+    modeled_torque_s: Vec<f64>,
 }
 
 impl Writer {
@@ -234,6 +289,10 @@ impl Writer {
         all.push(schema::ROBOT_DESCRIPTION);
         all.push(schema::LATENCY);
         all.push(schema::RUN_END);
+        all.push(schema::MESSAGE_LATENCY);
+        if header.estimates.is_some() {
+            all.push(schema::PARAMS);
+        }
         if header.kinematics.is_some() {
             all.push(schema::TF);
         }
@@ -256,6 +315,9 @@ impl Writer {
             frames: Vec::new(),
             flush_every: header.rate_hz.round().max(1.0) as u64,
             last_ns: 0,
+            estimates: header.estimates,
+            modeled_state_s: header.modeled_state_s,
+            modeled_torque_s: header.modeled_torque_s,
         };
         writer.write(
             "/robot_description",
@@ -340,6 +402,23 @@ impl Writer {
             "apply_delay_s": self.by_joint(&delays),
         });
         self.write("/torque", seq, last_apply, t, &torque)?;
+        let mut messages = serde_json::Map::new();
+        for j in 0..n {
+            let at = |m: &[f64]| m.get(j).copied().unwrap_or(0.0);
+            messages.insert(format!("state{j}"), json!({ "modeled_s": at(&self.modeled_state_s), "measured_s": r.state_latency_ns[j] as f64 * 1e-9 }));
+            messages.insert(format!("torque{j}"), json!({ "modeled_s": at(&self.modeled_torque_s), "measured_s": r.torque_latency_ns[j] as f64 * 1e-9 }));
+        }
+        self.write(
+            "/net/messages",
+            seq,
+            last_apply,
+            t,
+            &Value::Object(messages),
+        )?;
+        if let Some((count, layout)) = &self.estimates {
+            let params = json!({ "layout": layout, "theta": &r.estimates[..*count] });
+            self.write("/anlct/params", seq, last_apply, t, &params)?;
+        }
         let sched = json!({ "cycle": r.cycle, "late_commands": r.late_commands, "release_jitter_s": r.jitter_ns as f64 * 1e-9, "overrun": r.overrun });
         self.write("/sched/cycle", seq, t, t, &sched)?;
         if let Some(kinematics) = &mut self.kinematics {

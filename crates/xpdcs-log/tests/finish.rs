@@ -12,6 +12,9 @@ fn header() -> LogHeader {
         attachments: vec![("note.txt".into(), "text/plain".into(), b"hello".to_vec())],
         robot_description: "<robot name=\"test\"/>".into(),
         kinematics: None,
+        estimates: None,
+        modeled_state_s: vec![1e-5; 2],
+        modeled_torque_s: vec![1e-5; 2],
         rate_hz: 800.0,
     }
 }

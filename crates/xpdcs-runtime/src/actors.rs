@@ -86,6 +86,9 @@ enum Job {
         setpoints: Vec<Setpoint>,
         tau: Vec<f64>,
         cycle: u64,
+        /// When logging: this cycle's state latencies, and ANLCT's estimates.
+        state_latency: Vec<f64>,
+        estimates: Vec<f64>,
     },
     Actuator {
         joint: usize,
@@ -110,6 +113,8 @@ pub struct NodeActor<S: Service> {
     plan: Plan,
     job: Job,
     report: NodeReport,
+    /// Wall latency of the routed packet being handled, ns.
+    last_latency: u64,
     /// Nodes this actor sent to since the last `take_sent` (bit per node id), so the inline
     /// scheduler polls only actors that have mail.
     sent: u64,
@@ -154,6 +159,8 @@ impl<S: Service> NodeActor<S> {
                 setpoints: vec![Setpoint::default(); n],
                 tau: vec![0.0; n],
                 cycle: 0,
+                state_latency: vec![0.0; n],
+                estimates: vec![0.0; controller.estimate_count()],
             },
             Role::Actuator => {
                 let joint = plan
@@ -194,6 +201,9 @@ impl<S: Service> NodeActor<S> {
             Job::Actuator { joint } => {
                 Some(ports.outlet(&Plan::drive_service(joint), Plan::PLANT)?)
             }
+            Job::Controller { .. } if plan.logging => {
+                Some(ports.outlet(&Plan::controller_report_service(), Plan::PLANT)?)
+            }
             _ => None,
         };
         let ready = ports.outlet(&plan.ready_service(id), Plan::PLANT)?;
@@ -211,6 +221,7 @@ impl<S: Service> NodeActor<S> {
             plan: plan.clone(),
             job,
             report,
+            last_latency: 0,
             sent: 0,
             stopped: false,
         })
@@ -328,10 +339,11 @@ impl<S: Service> NodeActor<S> {
                     self.report.forwarded += 1;
                     return self.route(packet);
                 }
-                self.report.latencies.samples.push((
-                    packet.channel,
-                    wall_ns().saturating_sub(packet.sent_wall_ns),
-                ));
+                self.last_latency = wall_ns().saturating_sub(packet.sent_wall_ns);
+                self.report
+                    .latencies
+                    .samples
+                    .push((packet.channel, self.last_latency));
             }
             _ => {}
         }
@@ -350,8 +362,10 @@ impl<S: Service> NodeActor<S> {
                     }
                     kind::ROUTED => {
                         // A torque command: drive the motor from its modeled application time.
+                        // The torque, and its latency through iceoryx2 measured here.
+                        let values = [packet.values[0], self.last_latency as f64];
                         let mut drive = Packet::new(kind::DRIVE, joint as u32, packet.cycle)
-                            .with_values(packet.values());
+                            .with_values(&values);
                         drive.sent_virtual_ns = packet.arrive_virtual_ns;
                         drive.arrive_virtual_ns =
                             packet.cycle * plan.period_ns + plan.apply_ns[joint];
@@ -408,6 +422,8 @@ impl<S: Service> NodeActor<S> {
             setpoints,
             tau,
             cycle,
+            state_latency,
+            estimates,
         } = &mut self.job
         else {
             unreachable!("called for the controller only");
@@ -423,6 +439,7 @@ impl<S: Service> NodeActor<S> {
                 q[j] = packet.values[0];
                 qd[j] = packet.values[1];
                 have[j] = true;
+                state_latency[j] = self.last_latency as f64;
             }
             Channel::HostReference => {
                 host_reference.copy_from_slice(packet.values());
@@ -461,6 +478,18 @@ impl<S: Service> NodeActor<S> {
         let mut torques = [0.0; crate::messages::MAX_VALUES];
         torques[..n].copy_from_slice(tau);
         let uses_host = *uses_host;
+        if plan.logging {
+            // The run is logged: the plant waits for these before it closes the cycle.
+            controller.write_estimates(estimates);
+            let wire = self
+                .to_plant
+                .as_ref()
+                .expect("a logged controller has a report wire");
+            wire.send(Packet::new(kind::CONTROL, 0, k).with_values(state_latency))?;
+            for (i, chunk) in estimates.chunks(crate::messages::MAX_VALUES).enumerate() {
+                wire.send(Packet::new(kind::CONTROL, 1 + i as u32, k).with_values(chunk))?;
+            }
+        }
         for (j, torque) in torques.iter().take(n).enumerate() {
             let p = self.originate(self.plan.channel_index(Channel::Torque(j)), k, &[*torque]);
             self.route(p)?;
@@ -514,6 +543,9 @@ pub struct PlantActor<S: Service> {
     pub record: PlantRecord,
     got: Vec<bool>,
     ready: Vec<bool>,
+    /// Logged runs: the controller's report packets of this cycle received, and expected.
+    control_got: usize,
+    control_expected: usize,
     /// The run's log, and the record of the cycle in progress.
     logger: Option<Logger>,
     pending: CycleRecord,
@@ -538,6 +570,7 @@ impl<S: Service> PlantActor<S> {
         plant: Plant,
         reference: &Reference,
         logger: Option<Logger>,
+        estimate_count: usize,
     ) -> Result<Self, RunError> {
         let mut ports = Ports::<S>::with_signals(
             isolation,
@@ -550,6 +583,9 @@ impl<S: Service> PlantActor<S> {
         }
         for node in 0..plan.topology.topology.nodes.len() {
             ports.listen(&plan.ready_service(node))?;
+        }
+        if plan.logging {
+            ports.listen(&Plan::controller_report_service())?;
         }
         let sense = (0..n)
             .map(|j| {
@@ -596,6 +632,12 @@ impl<S: Service> PlantActor<S> {
             ready: vec![false; plan.topology.topology.nodes.len()],
             logger,
             pending: CycleRecord::default(),
+            control_got: 0,
+            control_expected: if plan.logging {
+                plan.control_packets(estimate_count)
+            } else {
+                0
+            },
             reported: vec![None; plan.channels.len()],
             reported_forwarded: 0,
             cycle: 0,
@@ -692,8 +734,28 @@ impl<S: Service> PlantActor<S> {
         );
         let pending = &mut self.pending;
         let ready = &mut self.ready;
+        let control_got = &mut self.control_got;
         let (reported, forwarded) = (&mut self.reported, &mut self.reported_forwarded);
         self.ports.drain(|p| {
+            if p.kind == kind::CONTROL {
+                if p.cycle != cycle {
+                    return Err(RunError(format!(
+                        "the controller's report of cycle {} arrived in cycle {cycle}",
+                        p.cycle
+                    )));
+                }
+                let v = p.values();
+                if p.channel == 0 {
+                    for (slot, ns) in pending.state_latency_ns.iter_mut().zip(v) {
+                        *slot = *ns as u64;
+                    }
+                } else {
+                    let at = (p.channel as usize - 1) * crate::messages::MAX_VALUES;
+                    pending.estimates[at..at + v.len()].copy_from_slice(v);
+                }
+                *control_got += 1;
+                return Ok(());
+            }
             if p.kind == kind::READY {
                 ready[p.channel as usize] = true;
                 return Ok(());
@@ -727,12 +789,13 @@ impl<S: Service> PlantActor<S> {
                 pending.late_commands += 1;
             }
             plant.command(j, p.values[0], at);
+            pending.torque_latency_ns[j] = p.values[1] as u64;
             record
                 .loop_latency_ns
                 .push(wall_ns().saturating_sub(p.sent_wall_ns));
             Ok(())
         })?;
-        Ok(self.got.iter().all(|g| *g))
+        Ok(self.got.iter().all(|g| *g) && self.control_got >= self.control_expected)
     }
 
     /// A transputer died: zero every drive's command, as a power stage does when its
@@ -763,6 +826,7 @@ impl<S: Service> PlantActor<S> {
                 .map_err(|e| RunError(e.to_string()))?;
         }
         self.pending.overrun = false;
+        self.control_got = 0;
         self.got.fill(false);
         self.cycle += 1;
         Ok(())

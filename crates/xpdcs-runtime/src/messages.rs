@@ -23,6 +23,10 @@ pub mod kind {
     /// A transputer's measured latency of one channel at the end of a run (process mode):
     /// values are [messages, p50 ns, p99 ns, max ns, forwarded].
     pub const REPORT: u32 = 6;
+    /// The controller's per-cycle report to the plant when the run is logged: `channel` 0
+    /// carries each joint's state latency (ns), channel 1 + i the i-th chunk of ANLCT's
+    /// estimates.
+    pub const CONTROL: u32 = 7;
 }
 
 /// A message between actors. Times are virtual (the model's) except `sent_wall_ns`, the

@@ -18,6 +18,9 @@ pub struct Plan {
     /// next_hop[node][channel]
     next: Vec<Vec<Option<NodeId>>>,
     pub cycles: u64,
+    /// The run is logged: the controller reports its estimates and latencies to the plant,
+    /// which waits for them before closing a cycle.
+    pub logging: bool,
 }
 
 fn ns(seconds: f64) -> u64 {
@@ -49,6 +52,7 @@ impl Plan {
         let apply_ns = timing.apply.iter().map(|a| ns(*a)).collect();
         let cycles = (duration_s * topology.topology.rate_hz).round() as u64;
         Plan {
+            logging: false,
             topology,
             channels,
             routes,
@@ -59,6 +63,24 @@ impl Plan {
             next,
             cycles,
         }
+    }
+
+    pub fn with_logging(mut self, logging: bool) -> Self {
+        self.logging = logging;
+        self
+    }
+
+    /// Packets of the controller's report per cycle: latencies, then the estimate chunks.
+    pub fn control_packets(&self, estimates: usize) -> usize {
+        1 + estimates.div_ceil(crate::messages::MAX_VALUES)
+    }
+
+    pub fn control_service() -> String {
+        "control".into()
+    }
+
+    pub fn controller_report_service() -> String {
+        "wire/controller".into()
     }
 
     pub fn dof(&self) -> usize {
@@ -120,9 +142,5 @@ impl Plan {
 
     pub fn tick_service() -> String {
         "wire/tick".into()
-    }
-
-    pub fn control_service() -> String {
-        "control".into()
     }
 }

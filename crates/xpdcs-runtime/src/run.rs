@@ -109,7 +109,8 @@ pub fn run(
     options: RunOptions,
 ) -> Result<RunOutcome, RunError> {
     let duration = options.duration_s.unwrap_or(experiment.duration_s);
-    let plan = Plan::new(topology, &workload(experiment), duration);
+    let plan =
+        Plan::new(topology, &workload(experiment), duration).with_logging(options.log.is_some());
     let isolation = Isolation {
         wake: options.isolation != IsolationMode::Inline,
         ..Isolation::unique()
@@ -228,7 +229,14 @@ fn plant_actor<S: Service>(
         plan.topology.topology.rate_hz,
     )
     .map_err(|e| RunError(e.to_string()))?;
-    PlantActor::new(isolation, plan, plant, &experiment.reference, log)
+    PlantActor::new(
+        isolation,
+        plan,
+        plant,
+        &experiment.reference,
+        log,
+        experiment.controller.estimate_count(),
+    )
 }
 
 fn node_actor<S: Service>(

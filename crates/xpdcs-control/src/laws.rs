@@ -152,6 +152,9 @@ enum Law {
 pub struct Controller {
     law: Law,
     gains: Gains,
+    /// ANLCT adapts its estimates each cycle unless frozen (a split controller's control node
+    /// takes them from its adaptation node instead).
+    adapting: bool,
     e: Vec<f64>,
     de: Vec<f64>,
     qd_d: Vec<f64>,
@@ -183,6 +186,7 @@ impl Controller {
         Controller {
             law,
             gains,
+            adapting: true,
             e: vec![0.0; n],
             de: vec![0.0; n],
             qd_d: vec![0.0; n],
@@ -290,6 +294,30 @@ impl Controller {
         }
     }
 
+    /// Replace ANLCT's estimates (the layout of [`Controller::write_estimates`]).
+    pub fn set_estimates(&mut self, values: &[f64]) {
+        match &mut self.law {
+            Law::Anlct {
+                form: Factorization::Planar(p),
+                ..
+            } => {
+                let (head, tail) = values.split_at(p.m_hat.len());
+                p.m_hat.as_mut_slice().copy_from_slice(head);
+                p.c_hat.as_mut_slice().copy_from_slice(tail);
+            }
+            Law::Anlct {
+                form: Factorization::Regressor { theta, .. },
+                ..
+            } => theta.copy_from_slice(values),
+            _ => {}
+        }
+    }
+
+    /// Stop adapting: `update` computes the torque from the current estimates only.
+    pub fn freeze_adaptation(&mut self) {
+        self.adapting = false;
+    }
+
     /// How [`Controller::write_estimates`] lays its values out, for logs.
     pub fn estimate_layout(&self) -> &'static str {
         match &self.law {
@@ -349,6 +377,7 @@ impl Controller {
                 anlct(
                     form,
                     adaptation,
+                    self.adapting,
                     input,
                     &self.qd_d,
                     &self.qdd_d,
@@ -405,9 +434,11 @@ impl Controller {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn anlct(
     form: &mut Factorization,
     adaptation: &Adaptation,
+    adapting: bool,
     input: &ControlInput,
     qd_d: &[f64],
     qdd_d: &[f64],
@@ -418,6 +449,9 @@ fn anlct(
     match form {
         Factorization::Planar(planar) => {
             planar.feedforward(input.q, input.qd, qdd_d, tau);
+            if !adapting {
+                return;
+            }
             // Eq. 7-8 after the torque, so the command uses the estimates of this sample.
             planar.adapt(
                 qd_d,
@@ -435,6 +469,9 @@ fn anlct(
             model.regressor(ws, input.q, input.qd, qdd_d, Gravity::On, y);
             for i in 0..n {
                 tau[i] = (0..theta.len()).map(|k| y[(i, k)] * theta[k]).sum();
+            }
+            if !adapting {
+                return;
             }
             let k = adaptation.gamma_m * input.dt;
             for (col, t) in theta.iter_mut().enumerate() {

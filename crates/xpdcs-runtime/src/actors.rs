@@ -89,6 +89,17 @@ enum Job {
         /// When logging: this cycle's state latencies, and ANLCT's estimates.
         state_latency: Vec<f64>,
         estimates: Vec<f64>,
+        /// Split controller: the estimates the adaptation node returned, how many of their
+        /// packets have arrived, and the cycle they are for (computed after the previous).
+        split: Option<Split>,
+    },
+    Adaptation {
+        controller: Box<Controller>,
+        q: Vec<f64>,
+        qd: Vec<f64>,
+        setpoints: Vec<Setpoint>,
+        tau: Vec<f64>,
+        estimates: Vec<f64>,
     },
     Actuator {
         joint: usize,
@@ -99,6 +110,16 @@ enum Job {
         values: Vec<f64>,
     },
     Router,
+}
+
+/// A split controller's side of the estimate exchange.
+#[derive(Debug)]
+struct Split {
+    received: Vec<f64>,
+    parts: usize,
+    parts_got: usize,
+    /// The estimates in `received` are complete and belong before this cycle.
+    ready_for: u64,
 }
 
 /// One transputer: its ports, its links to each neighbour, its job.
@@ -146,9 +167,29 @@ impl<S: Service> NodeActor<S> {
         ports.listen(&Plan::control_service())?;
         let node = &plan.topology.topology.nodes[id];
         let n = plan.dof();
+        let split = plan.topology.topology.adaptation().is_some();
+        if split && controller.kind() != xpdcs_control::LawKind::Anlct {
+            return Err(RunError(format!(
+                "a split controller's adaptation node runs ANLCT's update, but this run's law is {}: use --controller anlct",
+                controller.kind().as_str()
+            )));
+        }
+        if split && 5 * n > crate::messages::MAX_VALUES {
+            return Err(RunError(format!(
+                "a split controller hands its adaptation node 5 values per joint, at most {} in a packet: {n} joints are too many",
+                crate::messages::MAX_VALUES
+            )));
+        }
         let job = match node.role {
             Role::Controller => Job::Controller {
-                controller: Box::new(controller.clone()),
+                controller: Box::new({
+                    let mut c = controller.clone();
+                    if split {
+                        // Its estimates come from the adaptation node.
+                        c.freeze_adaptation();
+                    }
+                    c
+                }),
                 reference: reference.clone(),
                 q: vec![0.0; n],
                 qd: vec![0.0; n],
@@ -161,6 +202,14 @@ impl<S: Service> NodeActor<S> {
                 cycle: 0,
                 state_latency: vec![0.0; n],
                 estimates: vec![0.0; controller.estimate_count()],
+                split: plan.topology.topology.adaptation().map(|_| Split {
+                    received: vec![0.0; controller.estimate_count()],
+                    parts: controller
+                        .estimate_count()
+                        .div_ceil(crate::messages::MAX_VALUES),
+                    parts_got: 0,
+                    ready_for: 0,
+                }),
             },
             Role::Actuator => {
                 let joint = plan
@@ -181,11 +230,14 @@ impl<S: Service> NodeActor<S> {
                 }
             }
             Role::Router => Job::Router,
-            Role::Adaptation => {
-                return Err(RunError(
-                    "split-controller runs are not implemented yet: the adaptation node's exchange is modeled by `xpdcs check`, not run".into(),
-                ));
-            }
+            Role::Adaptation => Job::Adaptation {
+                controller: Box::new(controller.clone()),
+                q: vec![0.0; n],
+                qd: vec![0.0; n],
+                setpoints: vec![Setpoint::default(); n],
+                tau: vec![0.0; n],
+                estimates: vec![0.0; controller.estimate_count()],
+            },
         };
         let neighbours = plan
             .neighbours(id)
@@ -403,6 +455,7 @@ impl<S: Service> NodeActor<S> {
                 // A host-log record needs nothing more: its latency sample above is kept.
             }
             Job::Controller { .. } => self.controller(packet)?,
+            Job::Adaptation { .. } => self.adaptation(packet)?,
             Job::Router => {}
         }
         Ok(())
@@ -424,6 +477,7 @@ impl<S: Service> NodeActor<S> {
             cycle,
             state_latency,
             estimates,
+            split,
         } = &mut self.job
         else {
             unreachable!("called for the controller only");
@@ -445,9 +499,25 @@ impl<S: Service> NodeActor<S> {
                 host_reference.copy_from_slice(packet.values());
                 *have_host_reference = true;
             }
+            Channel::Estimates => {
+                let sp = split
+                    .as_mut()
+                    .expect("estimates come to a split controller");
+                let at = packet.part as usize * crate::messages::MAX_VALUES;
+                sp.received[at..at + packet.len as usize].copy_from_slice(packet.values());
+                sp.parts_got += 1;
+                if sp.parts_got == sp.parts {
+                    controller.set_estimates(&sp.received);
+                    sp.parts_got = 0;
+                    sp.ready_for = packet.cycle + 1;
+                }
+            }
             _ => return Ok(()),
         }
-        if !have.iter().all(|h| *h) || (*uses_host && !*have_host_reference) {
+        // A split controller computes cycle k with the estimates of cycle k - 1: the same
+        // numbers a single node's ANLCT would use, whatever the scheduling.
+        let estimates_in = split.as_ref().is_none_or(|sp| sp.ready_for >= *cycle);
+        if !have.iter().all(|h| *h) || (*uses_host && !*have_host_reference) || !estimates_in {
             return Ok(());
         }
         let n = q.len();
@@ -497,6 +567,95 @@ impl<S: Service> NodeActor<S> {
         if uses_host {
             let log = self.originate(self.plan.channel_index(Channel::HostLog), k, &[]);
             self.route(log)?;
+        }
+        if let Job::Controller {
+            split: Some(_),
+            q,
+            qd,
+            setpoints,
+            ..
+        } = &self.job
+        {
+            // Hand the adaptation node this cycle's state and reference (5n values).
+            let n = q.len();
+            let mut values = [0.0; crate::messages::MAX_VALUES];
+            for j in 0..n {
+                values[j] = q[j];
+                values[n + j] = qd[j];
+                values[2 * n + j] = setpoints[j].position;
+                values[3 * n + j] = setpoints[j].velocity;
+                values[4 * n + j] = setpoints[j].acceleration;
+            }
+            let p = self.originate(
+                self.plan.channel_index(Channel::ToAdaptation),
+                k,
+                &values[..5 * n],
+            );
+            self.route(p)?;
+        }
+        Ok(())
+    }
+
+    /// The adaptation node: one ANLCT update per cycle's state, estimates back.
+    fn adaptation(&mut self, packet: Packet) -> Result<(), RunError> {
+        if packet.kind != kind::ROUTED
+            || self.plan.channels[packet.channel as usize].0 != Channel::ToAdaptation
+        {
+            return Ok(());
+        }
+        let plan = &self.plan;
+        let Job::Adaptation {
+            controller,
+            q,
+            qd,
+            setpoints,
+            tau,
+            estimates,
+        } = &mut self.job
+        else {
+            unreachable!("called for the adaptation node only");
+        };
+        let n = q.len();
+        let v = packet.values();
+        for j in 0..n {
+            q[j] = v[j];
+            qd[j] = v[n + j];
+            setpoints[j] = Setpoint {
+                position: v[2 * n + j],
+                velocity: v[3 * n + j],
+                acceleration: v[4 * n + j],
+            };
+        }
+        // The torque is the control node's business; the update of eq. 7-8 is ours.
+        controller.update(
+            &ControlInput {
+                q,
+                qd,
+                reference: setpoints,
+                dt: plan.period(),
+            },
+            tau,
+        );
+        controller.write_estimates(estimates);
+        let mut chunk = [0.0; crate::messages::MAX_VALUES];
+        let parts = estimates.len().div_ceil(crate::messages::MAX_VALUES);
+        for part in 0..parts {
+            let Job::Adaptation { estimates, .. } = &self.job else {
+                unreachable!()
+            };
+            let values = &estimates[part * crate::messages::MAX_VALUES
+                ..estimates
+                    .len()
+                    .min((part + 1) * crate::messages::MAX_VALUES)];
+            chunk[..values.len()].copy_from_slice(values);
+            let len = values.len();
+            let mut p = self.originate(
+                self.plan.channel_index(Channel::Estimates),
+                packet.cycle,
+                &chunk[..len],
+            );
+            p.part = part as u32;
+            self.route(p)?;
         }
         Ok(())
     }

@@ -45,7 +45,8 @@ pub struct Packet {
     /// Wall clock at the original send, ns since the Unix epoch.
     pub sent_wall_ns: u64,
     pub len: u32,
-    pub _pad: u32,
+    /// Which part of a message split over several packets (ANLCT's estimates).
+    pub part: u32,
     pub values: [f64; MAX_VALUES],
 }
 
@@ -59,7 +60,7 @@ impl Packet {
             arrive_virtual_ns: 0,
             sent_wall_ns: wall_ns(),
             len: 0,
-            _pad: 0,
+            part: 0,
             values: [0.0; MAX_VALUES],
         }
     }

@@ -47,15 +47,16 @@ fn allocations_of_a_run(seconds: f64, law: LawName) -> (usize, usize) {
 }
 
 /// Setting up iceoryx2 nodes is not perfectly repeatable: runs of equal length differ by
-/// up to a few hundred allocations (more on a loaded machine) out of ~136 000. So the bound
-/// is per cycle, over 7600 extra cycles: one allocation of ours per cycle would add 7600.
+/// up to a few hundred allocations, and up to about 2000 on a loaded machine, out of
+/// ~136 000. So the bound is per cycle, over 15 600 extra cycles: one allocation of ours per
+/// cycle would add 15 600, against a threshold of 7800.
 /// (Sampling every allocation of steady-state cycles found only iceoryx2's.)
 #[test]
 fn cycles_do_not_allocate() {
     for law in [LawName::Pd, LawName::Nlct, LawName::Anlct] {
         let (_, ours_short) = allocations_of_a_run(0.5, law);
-        let (_, ours_long) = allocations_of_a_run(10.0, law);
-        let extra_cycles = 7600;
+        let (_, ours_long) = allocations_of_a_run(20.0, law);
+        let extra_cycles = 15_600;
         let grown = ours_long.saturating_sub(ours_short);
         assert!(
             grown < extra_cycles / 2,

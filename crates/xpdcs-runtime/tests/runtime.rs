@@ -210,3 +210,43 @@ fn a_run_leaves_no_files_behind() {
         .count();
     assert_eq!(left, 0, "files under the run's prefix remain in /dev/shm");
 }
+
+/// A split controller (control law on one node, ANLCT's adaptation on another, estimates
+/// exchanged each cycle) computes cycle k with the estimates of cycle k - 1: exactly what a
+/// single node's ANLCT uses, so its trajectory equals the star's bit for bit.
+#[test]
+fn the_split_controller_reproduces_single_node_anlct() {
+    let e = experiment(LawName::Anlct);
+    let star = run("star", &e, IsolationMode::Inline, 2.0);
+    for mode in [IsolationMode::Inline, IsolationMode::Thread] {
+        let split = run("split-controller", &e, mode, 2.0);
+        assert_eq!(
+            split.summary.trajectory_fnv1a, star.summary.trajectory_fnv1a,
+            "{mode:?}"
+        );
+        let estimates = split
+            .summary
+            .channels
+            .iter()
+            .find(|c| c.channel == "estimates")
+            .unwrap();
+        // The last cycle's estimates may still be in flight when the run stops.
+        assert!(
+            estimates.messages >= 1599,
+            "{} estimate messages",
+            estimates.messages
+        );
+    }
+    let pd = experiment(LawName::Pd);
+    let t = Topology::load(&repo("topologies/split-controller.toml")).unwrap();
+    let names: Vec<&str> = pd.robot.joint_names().collect();
+    let options = RunOptions {
+        isolation: IsolationMode::Inline,
+        pacing: Pacing::Fast,
+        duration_s: Some(0.1),
+        log: None,
+        launcher: None,
+    };
+    let err = xpdcs_runtime::run(t.bind(&names).unwrap(), &pd, options).unwrap_err();
+    assert!(err.to_string().contains("use --controller anlct"), "{err}");
+}

@@ -557,7 +557,9 @@ impl<S: Service> NodeActor<S> {
                 .expect("a logged controller has a report wire");
             wire.send(Packet::new(kind::CONTROL, 0, k).with_values(state_latency))?;
             for (i, chunk) in estimates.chunks(crate::messages::MAX_VALUES).enumerate() {
-                wire.send(Packet::new(kind::CONTROL, 1 + i as u32, k).with_values(chunk))?;
+                let mut p = Packet::new(kind::CONTROL, 1, k).with_values(chunk);
+                p.part = i as u32;
+                wire.send(p)?;
             }
         }
         for (j, torque) in torques.iter().take(n).enumerate() {
@@ -637,27 +639,24 @@ impl<S: Service> NodeActor<S> {
             tau,
         );
         controller.write_estimates(estimates);
-        let mut chunk = [0.0; crate::messages::MAX_VALUES];
-        let parts = estimates.len().div_ceil(crate::messages::MAX_VALUES);
-        for part in 0..parts {
-            let Job::Adaptation { estimates, .. } = &self.job else {
-                unreachable!()
-            };
-            let values = &estimates[part * crate::messages::MAX_VALUES
-                ..estimates
-                    .len()
-                    .min((part + 1) * crate::messages::MAX_VALUES)];
-            chunk[..values.len()].copy_from_slice(values);
-            let len = values.len();
-            let mut p = self.originate(
-                self.plan.channel_index(Channel::Estimates),
-                packet.cycle,
-                &chunk[..len],
-            );
-            p.part = part as u32;
-            self.route(p)?;
+        // Out of the job while sending (sending borrows the actor), back in afterwards.
+        let estimates = std::mem::take(estimates);
+        let channel = self.plan.channel_index(Channel::Estimates);
+        let sent = estimates
+            .chunks(crate::messages::MAX_VALUES)
+            .enumerate()
+            .try_for_each(|(part, values)| {
+                let mut p = self.originate(channel, packet.cycle, values);
+                p.part = part as u32;
+                self.route(p)
+            });
+        if let Job::Adaptation {
+            estimates: slot, ..
+        } = &mut self.job
+        {
+            *slot = estimates;
         }
-        Ok(())
+        sent
     }
 
     pub fn wait(&self, timeout: Duration) -> Result<(), RunError> {
@@ -669,21 +668,17 @@ impl<S: Service> NodeActor<S> {
     }
 }
 
-/// Per-cycle records of the plant: what the summary and the log are made of.
+/// What the plant keeps in memory of a run, for the summary and its fingerprint (the rest
+/// of each cycle goes to the log).
 #[derive(Debug, Clone, Default)]
 pub struct PlantRecord {
-    /// Per cycle: true q, measured q, reference q, commanded and applied torque (n each).
+    /// Per cycle: true joint positions and commanded torques (n each).
     pub true_q: Vec<f64>,
-    pub true_qd: Vec<f64>,
-    pub reference: Vec<f64>,
     pub commanded: Vec<f64>,
-    pub applied: Vec<f64>,
     pub late_commands: u64,
     /// Realtime pacing: release jitter per cycle (ns, actual minus deadline) and overruns.
     pub jitter_ns: Vec<i64>,
     pub overruns: u64,
-    /// Wall latency of the drive wire and whole sample-to-command loop, per command.
-    pub loop_latency_ns: Vec<u64>,
 }
 
 /// The arm and the clock: releases each cycle by sampling every joint, waits for every
@@ -767,12 +762,8 @@ impl<S: Service> PlantActor<S> {
         let cycles = plan.cycles as usize;
         let record = PlantRecord {
             true_q: Vec::with_capacity(cycles * n),
-            true_qd: Vec::with_capacity(cycles * n),
-            reference: Vec::with_capacity(cycles * n),
             commanded: Vec::with_capacity(cycles * n),
-            applied: Vec::with_capacity(cycles * n),
             jitter_ns: Vec::with_capacity(cycles),
-            loop_latency_ns: Vec::with_capacity(cycles * n),
             ..PlantRecord::default()
         };
         Ok(PlantActor {
@@ -843,9 +834,6 @@ impl<S: Service> PlantActor<S> {
         self.norms.add(&self.error, self.plan.period());
         let r = &mut self.record;
         r.true_q.extend_from_slice(self.plant.true_position());
-        r.true_qd.extend_from_slice(self.plant.true_velocity());
-        r.reference
-            .extend(self.setpoints.iter().map(|s| s.position));
         let rec = &mut self.pending;
         rec.cycle = k;
         rec.t_ns = k * self.plan.period_ns;
@@ -909,7 +897,7 @@ impl<S: Service> PlantActor<S> {
                         *slot = *ns as u64;
                     }
                 } else {
-                    let at = (p.channel as usize - 1) * crate::messages::MAX_VALUES;
+                    let at = p.part as usize * crate::messages::MAX_VALUES;
                     pending.estimates[at..at + v.len()].copy_from_slice(v);
                 }
                 *control_got += 1;
@@ -949,9 +937,6 @@ impl<S: Service> PlantActor<S> {
             }
             plant.command(j, p.values[0], at);
             pending.torque_latency_ns[j] = p.values[1] as u64;
-            record
-                .loop_latency_ns
-                .push(wall_ns().saturating_sub(p.sent_wall_ns));
             Ok(())
         })?;
         Ok(self.got.iter().all(|g| *g) && self.control_got >= self.control_expected)
@@ -973,9 +958,6 @@ impl<S: Service> PlantActor<S> {
         self.record
             .commanded
             .extend_from_slice(self.plant.commanded_torque());
-        self.record
-            .applied
-            .extend_from_slice(self.plant.applied_torque());
         if let Some(logger) = &self.logger {
             let n = self.plan.dof();
             self.pending.commanded_torque[..n].copy_from_slice(self.plant.commanded_torque());

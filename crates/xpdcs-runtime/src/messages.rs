@@ -24,8 +24,8 @@ pub mod kind {
     /// values are [messages, p50 ns, p99 ns, max ns, forwarded].
     pub const REPORT: u32 = 6;
     /// The controller's per-cycle report to the plant when the run is logged: `channel` 0
-    /// carries each joint's state latency (ns), channel 1 + i the i-th chunk of ANLCT's
-    /// estimates.
+    /// carries each joint's state latency (ns), channel 1 ANLCT's estimates, one packet per
+    /// `part` of `MAX_VALUES`.
     pub const CONTROL: u32 = 7;
 }
 

@@ -95,3 +95,80 @@ fn signals_leave_a_finished_log() {
         );
     }
 }
+
+/// Every message's latency is logged hop by hop: the hops follow its route, their modeled
+/// latencies sum to the channel's, their measured ones to the message's; and each link
+/// direction's count in `/net/links` is the packets that crossed it.
+#[test]
+fn every_message_is_logged_hop_by_hop() {
+    let path = std::env::temp_dir().join(format!("xpdcs-hops-{}.mcap", std::process::id()));
+    let out = xpdcs(&[
+        "run",
+        "topologies/chain.toml",
+        "--duration",
+        "1",
+        "--isolation",
+        "process",
+        "--out",
+        path.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", common::stderr(&out));
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::remove_file(&path).ok();
+    let ns = |v: &serde_json::Value| (v.as_f64().unwrap() * 1e9).round() as i64;
+    let mut messages = 0;
+    let mut crossings = std::collections::BTreeMap::<String, u64>::new();
+    let mut links = Vec::new();
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
+        match message.channel.topic.as_str() {
+            "/net/messages" => {
+                messages += 1;
+                let channels = v.as_object().unwrap();
+                assert_eq!(channels.len(), 4, "state and torque of two joints");
+                for (channel, m) in channels {
+                    let hops = m["hops"].as_array().unwrap();
+                    let route: Vec<&str> =
+                        hops.iter().map(|h| h["link"].as_str().unwrap()).collect();
+                    let expected: &[&str] = match channel.as_str() {
+                        "state0" => &["act0->ctrl"],
+                        "state1" => &["act1->act0", "act0->ctrl"],
+                        "torque0" => &["ctrl->act0"],
+                        "torque1" => &["ctrl->act0", "act0->act1"],
+                        other => panic!("unexpected channel {other}"),
+                    };
+                    assert_eq!(route, expected, "{channel}");
+                    let modeled: i64 = hops.iter().map(|h| ns(&h["modeled_s"])).sum();
+                    assert_eq!(modeled, ns(&m["modeled_s"]), "{channel}: modeled hops");
+                    let measured: i64 = hops.iter().map(|h| ns(&h["measured_s"])).sum();
+                    assert_eq!(measured, ns(&m["measured_s"]), "{channel}: measured hops");
+                    assert!(measured > 0, "{channel}: a real send takes time");
+                    for link in route {
+                        *crossings.entry(link.to_string()).or_default() += 1;
+                    }
+                }
+            }
+            "/net/links" => links.push(v),
+            _ => {}
+        }
+    }
+    assert_eq!(messages, 800);
+    assert_eq!(links.len(), 4, "four link directions carry traffic");
+    for link in &links {
+        let name = link["link"].as_str().unwrap();
+        assert_eq!(
+            link["messages"].as_u64(),
+            crossings.get(name).copied(),
+            "{name}: every packet that crossed it was measured"
+        );
+        assert!(link["modeled_max_s"].as_f64() >= link["modeled_mean_s"].as_f64());
+    }
+    assert_eq!(
+        summary["links"].as_array().unwrap(),
+        &links,
+        "the run printed what it logged"
+    );
+}

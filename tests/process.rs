@@ -8,7 +8,8 @@ use common::{read_log, wait_for_size, xpdcs};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn fingerprint(isolation: &str) -> String {
+/// A run's fingerprint, and the packets measured on each link direction.
+fn fingerprint(isolation: &str) -> (String, Vec<(String, u64)>) {
     let out = xpdcs(&[
         "run",
         "topologies/chain.toml",
@@ -31,12 +32,34 @@ fn fingerprint(isolation: &str) -> String {
         doc["channels"][0]["messages"], 1200,
         "{isolation}: every state message was measured"
     );
-    doc["trajectory_fnv1a"].as_str().unwrap().to_string()
+    let links = doc["links"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| {
+            (
+                l["link"].as_str().unwrap().to_string(),
+                l["messages"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    (doc["trajectory_fnv1a"].as_str().unwrap().to_string(), links)
 }
 
 #[test]
 fn inline_thread_and_process_runs_are_bit_identical() {
     let inline = fingerprint("inline");
+    // The chain: act0 relays act1's state and torque, so its links carry two packets a cycle.
+    let expected: Vec<(String, u64)> = [
+        ("ctrl->act0", 2400),
+        ("act0->ctrl", 2400),
+        ("act0->act1", 1200),
+        ("act1->act0", 1200),
+    ]
+    .iter()
+    .map(|(l, n)| (l.to_string(), *n))
+    .collect();
+    assert_eq!(inline.1, expected, "every hop measured on every link");
     assert_eq!(inline, fingerprint("inline"), "two inline runs differ");
     assert_eq!(inline, fingerprint("thread"), "thread differs from inline");
     assert_eq!(

@@ -7,7 +7,7 @@ use clap::Args;
 use serde_json::Value;
 use xpdcs_control::ErrorNorms;
 use xpdcs_runtime::Summary;
-use xpdcs_runtime::summary::{JointSummary, LatencySummary, quantile};
+use xpdcs_runtime::summary::{JointSummary, LatencySummary, LinkSummary, quantile};
 
 use super::CliError;
 
@@ -61,6 +61,7 @@ pub fn summarize(log: &std::path::Path) -> Result<Summary, CliError> {
     let (mut cycles, mut late, mut overruns) = (0u64, 0u64, 0u64);
     let mut jitter: Vec<u64> = Vec::new();
     let mut channels: Vec<LatencySummary> = Vec::new();
+    let mut links: Vec<LinkSummary> = Vec::new();
     let mut end: Option<Value> = None;
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
     let stream =
@@ -71,7 +72,7 @@ pub fn summarize(log: &std::path::Path) -> Result<Summary, CliError> {
         *counts.entry(topic.to_string()).or_insert(0) += 1;
         if !matches!(
             topic,
-            "/tracking_error" | "/sched/cycle" | "/net/latency" | "/run/end"
+            "/tracking_error" | "/sched/cycle" | "/net/latency" | "/net/links" | "/run/end"
         ) {
             continue;
         }
@@ -98,6 +99,15 @@ pub fn summarize(log: &std::path::Path) -> Result<Summary, CliError> {
                 channel: v["channel"].as_str().unwrap_or_default().to_string(),
                 messages: number(&v, "messages")? as usize,
                 modeled_s: number(&v, "modeled_s")?,
+                measured_p50_s: number(&v, "measured_p50_s")?,
+                measured_p99_s: number(&v, "measured_p99_s")?,
+                measured_max_s: number(&v, "measured_max_s")?,
+            }),
+            "/net/links" => links.push(LinkSummary {
+                link: v["link"].as_str().unwrap_or_default().to_string(),
+                messages: number(&v, "messages")? as usize,
+                modeled_mean_s: number(&v, "modeled_mean_s")?,
+                modeled_max_s: number(&v, "modeled_max_s")?,
                 measured_p50_s: number(&v, "measured_p50_s")?,
                 measured_p99_s: number(&v, "measured_p99_s")?,
                 measured_max_s: number(&v, "measured_max_s")?,
@@ -136,6 +146,7 @@ pub fn summarize(log: &std::path::Path) -> Result<Summary, CliError> {
             })
             .collect(),
         channels,
+        links,
         late_commands: late,
         overruns,
         jitter_p50_s: jitter_at(0.5),

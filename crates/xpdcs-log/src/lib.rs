@@ -25,6 +25,13 @@ pub const MAX_JOINTS: usize = 8;
 /// form 63).
 pub const MAX_ESTIMATES: usize = 64;
 
+/// Logical channels a record can carry: state and torque per joint, the host's two, and
+/// the split controller's two.
+pub const MAX_CHANNELS: usize = 2 * MAX_JOINTS + 4;
+
+/// Hops of one message whose measured latency a record keeps.
+pub const MAX_HOPS: usize = 8;
+
 /// 2000-01-01T00:00:00Z in ns since the Unix epoch: a non-zero, fixed origin of log time.
 pub const EPOCH_NS: u64 = 946_684_800_000_000_000;
 
@@ -49,16 +56,46 @@ pub struct CycleRecord {
     pub applied_torque: [f64; MAX_JOINTS],
     /// Virtual time each command of this cycle took effect, ns.
     pub apply_ns: [u64; MAX_JOINTS],
-    /// Wall-clock latency through iceoryx2 of this cycle's state (at the controller) and
-    /// torque (at the actuator) messages, ns.
-    pub state_latency_ns: [u64; MAX_JOINTS],
-    pub torque_latency_ns: [u64; MAX_JOINTS],
+    /// Wall-clock latency through iceoryx2 of this cycle's message on each logical channel
+    /// (`LogHeader::channels` order), end to end and per hop.
+    pub messages: [MessageLatency; MAX_CHANNELS],
     /// ANLCT's parameter estimates after this cycle (`LogHeader::estimates` says how many).
     pub estimates: [f64; MAX_ESTIMATES],
     pub late_commands: u32,
     /// Realtime pacing: release jitter, ns, and whether the cycle overran.
     pub jitter_ns: i64,
     pub overrun: bool,
+}
+
+/// The measured latency of one message, as its destination saw it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MessageLatency {
+    pub measured_ns: u64,
+    /// Hops recorded (at most `MAX_HOPS`), and each one's latency, ns.
+    pub hops: u32,
+    pub hop_ns: [u32; MAX_HOPS],
+}
+
+/// A logical channel as the header describes it: its name and its modeled timing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChannelTiming {
+    pub label: String,
+    pub modeled_s: f64,
+    /// Per hop: the link ("from->to") and its modeled latency, s.
+    pub hops: Vec<(String, f64)>,
+}
+
+/// Modeled and measured latency of one link direction over the run (`/net/links`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinkLatency {
+    pub link: String,
+    pub messages: u64,
+    /// Modeled hop latency of the packets that cross it in a cycle: mean and largest.
+    pub modeled_mean_s: f64,
+    pub modeled_max_s: f64,
+    pub measured_p50_s: f64,
+    pub measured_p99_s: f64,
+    pub measured_max_s: f64,
 }
 
 /// Measured latency of one logical channel over the run (`/net/latency`).
@@ -88,6 +125,7 @@ pub struct RunEnd {
 enum Item {
     Cycle(CycleRecord),
     Latency(ChannelLatency),
+    Link(LinkLatency),
     End(RunEnd),
 }
 
@@ -105,8 +143,7 @@ impl Default for CycleRecord {
             commanded_torque: [0.0; MAX_JOINTS],
             applied_torque: [0.0; MAX_JOINTS],
             apply_ns: [0; MAX_JOINTS],
-            state_latency_ns: [0; MAX_JOINTS],
-            torque_latency_ns: [0; MAX_JOINTS],
+            messages: [MessageLatency::default(); MAX_CHANNELS],
             estimates: [0.0; MAX_ESTIMATES],
             late_commands: 0,
             jitter_ns: 0,
@@ -142,9 +179,8 @@ pub struct LogHeader {
     pub kinematics: Option<Kinematics>,
     /// ANLCT: how many estimates each cycle carries, and their layout (for `/anlct/params`).
     pub estimates: Option<(usize, String)>,
-    /// Modeled latency of each joint's state and torque message, s.
-    pub modeled_state_s: Vec<f64>,
-    pub modeled_torque_s: Vec<f64>,
+    /// The logical channels, in the order of `CycleRecord::messages`.
+    pub channels: Vec<ChannelTiming>,
     pub rate_hz: f64,
 }
 
@@ -221,7 +257,13 @@ pub mod schema {
     pub const MESSAGE_LATENCY: (&str, &str, &str) = (
         "/net/messages",
         "xpdcs.MessageLatency",
-        r#"{"type":"object","description":"per channel of this cycle: modeled and measured (wall clock through iceoryx2) latency, s","additionalProperties":{"type":"object","properties":{"modeled_s":{"type":"number"},"measured_s":{"type":"number"}},"required":["modeled_s","measured_s"]}}"#,
+        r#"{"type":"object","description":"per channel of this cycle: modeled and measured (wall clock through iceoryx2) latency, s, end to end and per hop (each from the previous node's receipt, so hops sum to the whole)","additionalProperties":{"type":"object","properties":{"modeled_s":{"type":"number"},"measured_s":{"type":"number"},"hops":{"type":"array","items":{"type":"object","properties":{"link":{"type":"string"},"modeled_s":{"type":"number"},"measured_s":{"type":"number"}},"required":["link","modeled_s"]}}},"required":["modeled_s","measured_s","hops"]}}"#,
+    );
+
+    pub const LINKS: (&str, &str, &str) = (
+        "/net/links",
+        "xpdcs.LinkLatency",
+        r#"{"type":"object","description":"one link direction over the run: hop latency of the packets crossing it, modeled (per cycle) and measured (wall clock), s","properties":{"link":{"type":"string"},"messages":{"type":"integer"},"modeled_mean_s":{"type":"number"},"modeled_max_s":{"type":"number"},"measured_p50_s":{"type":"number"},"measured_p99_s":{"type":"number"},"measured_max_s":{"type":"number"}},"required":["link","messages","modeled_mean_s","modeled_max_s","measured_p50_s","measured_p99_s","measured_max_s"]}"#,
     );
 
     pub const LATENCY: (&str, &str, &str) = (
@@ -256,8 +298,7 @@ struct Writer {
     /// Virtual time of the last cycle, for the end-of-run records.
     last_ns: u64,
     estimates: Option<(usize, String)>,
-    modeled_state_s: Vec<f64>,
-    modeled_torque_s: Vec<f64>,
+    logical: Vec<ChannelTiming>,
 }
 
 impl Writer {
@@ -288,6 +329,7 @@ impl Writer {
         let mut all: Vec<(&str, &str, &str)> = schema::CHANNELS.to_vec();
         all.push(schema::ROBOT_DESCRIPTION);
         all.push(schema::LATENCY);
+        all.push(schema::LINKS);
         all.push(schema::RUN_END);
         all.push(schema::MESSAGE_LATENCY);
         if header.estimates.is_some() {
@@ -316,8 +358,7 @@ impl Writer {
             flush_every: header.rate_hz.round().max(1.0) as u64,
             last_ns: 0,
             estimates: header.estimates,
-            modeled_state_s: header.modeled_state_s,
-            modeled_torque_s: header.modeled_torque_s,
+            logical: header.channels,
         };
         writer.write(
             "/robot_description",
@@ -403,10 +444,23 @@ impl Writer {
         });
         self.write("/torque", seq, last_apply, t, &torque)?;
         let mut messages = serde_json::Map::new();
-        for j in 0..n {
-            let at = |m: &[f64]| m.get(j).copied().unwrap_or(0.0);
-            messages.insert(format!("state{j}"), json!({ "modeled_s": at(&self.modeled_state_s), "measured_s": r.state_latency_ns[j] as f64 * 1e-9 }));
-            messages.insert(format!("torque{j}"), json!({ "modeled_s": at(&self.modeled_torque_s), "measured_s": r.torque_latency_ns[j] as f64 * 1e-9 }));
+        for (c, m) in self.logical.iter().zip(&r.messages) {
+            let hops: Vec<Value> = c
+                .hops
+                .iter()
+                .enumerate()
+                .map(|(i, (link, modeled_s))| {
+                    let mut hop = json!({ "link": link, "modeled_s": modeled_s });
+                    if i < m.hops as usize {
+                        hop["measured_s"] = json!(f64::from(m.hop_ns[i]) * 1e-9);
+                    }
+                    hop
+                })
+                .collect();
+            messages.insert(
+                c.label.clone(),
+                json!({ "modeled_s": c.modeled_s, "measured_s": m.measured_ns as f64 * 1e-9, "hops": hops }),
+            );
         }
         self.write(
             "/net/messages",
@@ -455,6 +509,13 @@ impl Writer {
                 });
                 self.write("/net/latency", 0, t, t, &v)
             }
+            Item::Link(l) => {
+                let v = json!({
+                    "link": l.link, "messages": l.messages, "modeled_mean_s": l.modeled_mean_s, "modeled_max_s": l.modeled_max_s,
+                    "measured_p50_s": l.measured_p50_s, "measured_p99_s": l.measured_p99_s, "measured_max_s": l.measured_max_s,
+                });
+                self.write("/net/links", 0, t, t, &v)
+            }
             Item::End(e) => {
                 let v = json!({ "wall_s": e.wall_s, "realtime_factor": e.realtime_factor, "slack_s": e.slack_s, "trajectory_fnv1a": e.trajectory_fnv1a });
                 self.write("/run/end", 0, t, t, &v)
@@ -498,6 +559,11 @@ impl Logger {
                 "a log records at most {MAX_JOINTS} joints"
             )));
         }
+        if header.channels.len() > MAX_CHANNELS {
+            return Err(LogError(format!(
+                "a log records at most {MAX_CHANNELS} logical channels"
+            )));
+        }
         let writer = Writer::open(path, header)?;
         let (queue, receiver) = sync_channel(QUEUE);
         let thread = std::thread::Builder::new()
@@ -526,6 +592,11 @@ impl Logger {
     /// Record a channel's measured latency over the run (after the last cycle).
     pub fn latency(&self, latency: ChannelLatency) -> Result<(), LogError> {
         self.send(Item::Latency(latency))
+    }
+
+    /// Record a link direction's latency over the run (after the last cycle).
+    pub fn link(&self, latency: LinkLatency) -> Result<(), LogError> {
+        self.send(Item::Link(latency))
     }
 
     /// Record the end of the run (after the last cycle).

@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use xpdcs_log::{CycleRecord, LogHeader, Logger};
+use xpdcs_log::{ChannelTiming, CycleRecord, LogHeader, Logger};
 
 fn header() -> LogHeader {
     LogHeader {
@@ -13,8 +13,11 @@ fn header() -> LogHeader {
         robot_description: "<robot name=\"test\"/>".into(),
         kinematics: None,
         estimates: None,
-        modeled_state_s: vec![1e-5; 2],
-        modeled_torque_s: vec![1e-5; 2],
+        channels: vec![ChannelTiming {
+            label: "state0".into(),
+            modeled_s: 1e-5,
+            hops: vec![("act0->ctrl".into(), 1e-5)],
+        }],
         rate_hz: 800.0,
     }
 }

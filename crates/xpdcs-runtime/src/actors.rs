@@ -25,7 +25,11 @@ pub struct LatencyLog {
 /// What a transputer actor hands back at the end of a run.
 #[derive(Debug, Clone, Default)]
 pub struct NodeReport {
+    /// The transputer this is from.
+    pub node: NodeId,
     pub latencies: LatencyLog,
+    /// (sending node, ns) of every hop that ended here: the incoming links' latency.
+    pub hop_samples: Vec<(u32, u64)>,
     pub forwarded: u64,
 }
 
@@ -50,23 +54,32 @@ impl ChannelStats {
     }
 }
 
+/// Statistics of the samples keyed `0..keys`, by key.
+fn stats_by_key(samples: &[(u32, u64)], keys: usize) -> Vec<Option<ChannelStats>> {
+    (0..keys)
+        .map(|key| {
+            // Sized once: the statistics cost the same allocations however long the run.
+            let mut of_key = Vec::with_capacity(samples.len());
+            of_key.extend(
+                samples
+                    .iter()
+                    .filter(|(k, _)| *k as usize == key)
+                    .map(|(_, ns)| *ns),
+            );
+            (!of_key.is_empty()).then(|| ChannelStats::of(of_key))
+        })
+        .collect()
+}
+
 impl NodeReport {
     /// Latency statistics of the channels that end at this node, by channel index.
     pub fn stats(&self, channels: usize) -> Vec<Option<ChannelStats>> {
-        (0..channels)
-            .map(|c| {
-                // Sized once: the statistics cost the same allocations however long the run.
-                let mut samples = Vec::with_capacity(self.latencies.samples.len());
-                samples.extend(
-                    self.latencies
-                        .samples
-                        .iter()
-                        .filter(|(ch, _)| *ch as usize == c)
-                        .map(|(_, ns)| *ns),
-                );
-                (!samples.is_empty()).then(|| ChannelStats::of(samples))
-            })
-            .collect()
+        stats_by_key(&self.latencies.samples, channels)
+    }
+
+    /// Latency statistics of the links into this node, by sending node.
+    pub fn link_stats(&self, nodes: usize) -> Vec<Option<ChannelStats>> {
+        stats_by_key(&self.hop_samples, nodes)
     }
 }
 
@@ -86,8 +99,7 @@ enum Job {
         setpoints: Vec<Setpoint>,
         tau: Vec<f64>,
         cycle: u64,
-        /// When logging: this cycle's state latencies, and ANLCT's estimates.
-        state_latency: Vec<f64>,
+        /// When logging: ANLCT's estimates.
         estimates: Vec<f64>,
         /// Split controller: the estimates the adaptation node returned, how many of their
         /// packets have arrived, and the cycle they are for (computed after the previous).
@@ -130,6 +142,8 @@ pub struct NodeActor<S: Service> {
     neighbours: Vec<(NodeId, Outlet<S>)>,
     /// Wires to the plant (actuators: drive) and nothing else.
     to_plant: Option<Outlet<S>>,
+    /// A logged run's wire to the plant for receipts (and the controller's estimates).
+    report_wire: Option<Outlet<S>>,
     ready: Outlet<S>,
     plan: Plan,
     job: Job,
@@ -200,7 +214,6 @@ impl<S: Service> NodeActor<S> {
                 setpoints: vec![Setpoint::default(); n],
                 tau: vec![0.0; n],
                 cycle: 0,
-                state_latency: vec![0.0; n],
                 estimates: vec![0.0; controller.estimate_count()],
                 split: plan.topology.topology.adaptation().map(|_| Split {
                     received: vec![0.0; controller.estimate_count()],
@@ -253,22 +266,27 @@ impl<S: Service> NodeActor<S> {
             Job::Actuator { joint } => {
                 Some(ports.outlet(&Plan::drive_service(joint), Plan::PLANT)?)
             }
-            Job::Controller { .. } if plan.logging => {
-                Some(ports.outlet(&Plan::controller_report_service(), Plan::PLANT)?)
-            }
             _ => None,
         };
+        let report_wire = if plan.logging && plan.is_destination(id) {
+            Some(ports.outlet(&plan.report_service(id), Plan::PLANT)?)
+        } else {
+            None
+        };
         let ready = ports.outlet(&plan.ready_service(id), Plan::PLANT)?;
-        let mut report = NodeReport::default();
-        report
-            .latencies
-            .samples
-            .reserve(plan.cycles as usize * (2 * n + 2));
+        let mut report = NodeReport {
+            node: id,
+            ..NodeReport::default()
+        };
+        let arrivals = plan.cycles as usize * plan.arrivals_per_cycle(id);
+        report.latencies.samples.reserve(arrivals);
+        report.hop_samples.reserve(arrivals);
         Ok(NodeActor {
             id,
             ports,
             neighbours,
             to_plant,
+            report_wire,
             ready,
             plan: plan.clone(),
             job,
@@ -282,6 +300,7 @@ impl<S: Service> NodeActor<S> {
     pub fn outlets_connected(&self) -> bool {
         self.neighbours.iter().all(|(_, o)| o.connected())
             && self.to_plant.as_ref().is_none_or(Outlet::connected)
+            && self.report_wire.as_ref().is_none_or(Outlet::connected)
             && self.ready.connected()
     }
 
@@ -309,6 +328,20 @@ impl<S: Service> NodeActor<S> {
                 ];
                 self.ready
                     .send(Packet::new(kind::REPORT, c as u32, 0).with_values(&values))?;
+            }
+        }
+        let nodes = self.plan.topology.topology.nodes.len();
+        for (from, stats) in self.report.link_stats(nodes).into_iter().enumerate() {
+            if let Some(st) = stats {
+                let values = [
+                    st.messages as f64,
+                    st.p50_ns as f64,
+                    st.p99_ns as f64,
+                    st.max_ns as f64,
+                ];
+                let mut p = Packet::new(kind::LINK_REPORT, from as u32, 0).with_values(&values);
+                p.part = self.id as u32;
+                self.ready.send(p)?;
             }
         }
         Ok(())
@@ -379,7 +412,7 @@ impl<S: Service> NodeActor<S> {
         }
     }
 
-    fn handle(&mut self, packet: Packet) -> Result<(), RunError> {
+    fn handle(&mut self, mut packet: Packet) -> Result<(), RunError> {
         match packet.kind {
             kind::STOP => {
                 self.stopped = true;
@@ -387,15 +420,32 @@ impl<S: Service> NodeActor<S> {
             }
             kind::ROUTED => {
                 let channel = packet.channel as usize;
+                let now = wall_ns();
+                let hop = packet.end_hop(now);
+                let from = self
+                    .plan
+                    .previous_hop(self.id, channel)
+                    .expect("packets arrive along their route");
+                self.report.hop_samples.push((from as u32, hop));
                 if self.plan.destination(channel) != self.id {
                     self.report.forwarded += 1;
                     return self.route(packet);
                 }
-                self.last_latency = wall_ns().saturating_sub(packet.sent_wall_ns);
+                self.last_latency = now.saturating_sub(packet.sent_wall_ns);
                 self.report
                     .latencies
                     .samples
                     .push((packet.channel, self.last_latency));
+                // One receipt per message: a message in parts is complete with its last.
+                if let Some(wire) = &self.report_wire
+                    && packet.part as usize + 1 == self.plan.parts(channel)
+                {
+                    let mut receipt = Packet::new(kind::RECEIPT, packet.channel, packet.cycle)
+                        .with_values(&[self.last_latency as f64]);
+                    receipt.hop_ns = packet.hop_ns;
+                    receipt.hops = packet.hops;
+                    wire.send(receipt)?;
+                }
             }
             _ => {}
         }
@@ -414,10 +464,8 @@ impl<S: Service> NodeActor<S> {
                     }
                     kind::ROUTED => {
                         // A torque command: drive the motor from its modeled application time.
-                        // The torque, and its latency through iceoryx2 measured here.
-                        let values = [packet.values[0], self.last_latency as f64];
                         let mut drive = Packet::new(kind::DRIVE, joint as u32, packet.cycle)
-                            .with_values(&values);
+                            .with_values(&packet.values[..1]);
                         drive.sent_virtual_ns = packet.arrive_virtual_ns;
                         drive.arrive_virtual_ns =
                             packet.cycle * plan.period_ns + plan.apply_ns[joint];
@@ -475,7 +523,6 @@ impl<S: Service> NodeActor<S> {
             setpoints,
             tau,
             cycle,
-            state_latency,
             estimates,
             split,
         } = &mut self.job
@@ -493,7 +540,6 @@ impl<S: Service> NodeActor<S> {
                 q[j] = packet.values[0];
                 qd[j] = packet.values[1];
                 have[j] = true;
-                state_latency[j] = self.last_latency as f64;
             }
             Channel::HostReference => {
                 host_reference.copy_from_slice(packet.values());
@@ -552,12 +598,11 @@ impl<S: Service> NodeActor<S> {
             // The run is logged: the plant waits for these before it closes the cycle.
             controller.write_estimates(estimates);
             let wire = self
-                .to_plant
+                .report_wire
                 .as_ref()
                 .expect("a logged controller has a report wire");
-            wire.send(Packet::new(kind::CONTROL, 0, k).with_values(state_latency))?;
             for (i, chunk) in estimates.chunks(crate::messages::MAX_VALUES).enumerate() {
-                let mut p = Packet::new(kind::CONTROL, 1, k).with_values(chunk);
+                let mut p = Packet::new(kind::CONTROL, 0, k).with_values(chunk);
                 p.part = i as u32;
                 wire.send(p)?;
             }
@@ -697,14 +742,18 @@ pub struct PlantActor<S: Service> {
     pub record: PlantRecord,
     got: Vec<bool>,
     ready: Vec<bool>,
-    /// Logged runs: the controller's report packets of this cycle received, and expected.
+    /// Logged runs: the controller's report packets of this cycle received, and expected;
+    /// receipts received (one per channel is expected).
     control_got: usize,
     control_expected: usize,
+    receipts_got: usize,
     /// The run's log, and the record of the cycle in progress.
     logger: Option<Logger>,
     pending: CycleRecord,
-    /// Latency statistics reported by transputer processes, by channel.
+    /// Latency statistics reported by transputer processes, by channel, and by link
+    /// direction (index from * nodes + to).
     pub reported: Vec<Option<ChannelStats>>,
+    pub reported_links: Vec<Option<ChannelStats>>,
     pub reported_forwarded: u64,
     cycle: u64,
 }
@@ -739,7 +788,10 @@ impl<S: Service> PlantActor<S> {
             ports.listen(&plan.ready_service(node))?;
         }
         if plan.logging {
-            ports.listen(&Plan::controller_report_service())?;
+            for node in (0..plan.topology.topology.nodes.len()).filter(|&n| plan.is_destination(n))
+            {
+                ports.listen(&plan.report_service(node))?;
+            }
         }
         let sense = (0..n)
             .map(|j| {
@@ -783,12 +835,14 @@ impl<S: Service> PlantActor<S> {
             logger,
             pending: CycleRecord::default(),
             control_got: 0,
+            receipts_got: 0,
             control_expected: if plan.logging {
                 plan.control_packets(estimate_count)
             } else {
                 0
             },
             reported: vec![None; plan.channels.len()],
+            reported_links: vec![None; plan.topology.topology.nodes.len().pow(2)],
             reported_forwarded: 0,
             cycle: 0,
         })
@@ -881,26 +935,40 @@ impl<S: Service> PlantActor<S> {
         );
         let pending = &mut self.pending;
         let ready = &mut self.ready;
-        let control_got = &mut self.control_got;
+        let (control_got, receipts_got) = (&mut self.control_got, &mut self.receipts_got);
         let (reported, forwarded) = (&mut self.reported, &mut self.reported_forwarded);
+        let reported_links = &mut self.reported_links;
+        let nodes = plan.topology.topology.nodes.len();
         self.ports.drain(|p| {
+            if matches!(p.kind, kind::CONTROL | kind::RECEIPT) && p.cycle != cycle {
+                return Err(RunError(format!(
+                    "a transputer's report of cycle {} arrived in cycle {cycle}",
+                    p.cycle
+                )));
+            }
             if p.kind == kind::CONTROL {
-                if p.cycle != cycle {
-                    return Err(RunError(format!(
-                        "the controller's report of cycle {} arrived in cycle {cycle}",
-                        p.cycle
-                    )));
-                }
                 let v = p.values();
-                if p.channel == 0 {
-                    for (slot, ns) in pending.state_latency_ns.iter_mut().zip(v) {
-                        *slot = *ns as u64;
-                    }
-                } else {
-                    let at = p.part as usize * crate::messages::MAX_VALUES;
-                    pending.estimates[at..at + v.len()].copy_from_slice(v);
-                }
+                let at = p.part as usize * crate::messages::MAX_VALUES;
+                pending.estimates[at..at + v.len()].copy_from_slice(v);
                 *control_got += 1;
+                return Ok(());
+            }
+            if p.kind == kind::RECEIPT {
+                let m = &mut pending.messages[p.channel as usize];
+                m.measured_ns = p.values[0] as u64;
+                m.hops = p.hops;
+                m.hop_ns = p.hop_ns;
+                *receipts_got += 1;
+                return Ok(());
+            }
+            if p.kind == kind::LINK_REPORT {
+                let v = p.values();
+                reported_links[p.channel as usize * nodes + p.part as usize] = Some(ChannelStats {
+                    messages: v[0] as usize,
+                    p50_ns: v[1] as u64,
+                    p99_ns: v[2] as u64,
+                    max_ns: v[3] as u64,
+                });
                 return Ok(());
             }
             if p.kind == kind::READY {
@@ -936,10 +1004,12 @@ impl<S: Service> PlantActor<S> {
                 pending.late_commands += 1;
             }
             plant.command(j, p.values[0], at);
-            pending.torque_latency_ns[j] = p.values[1] as u64;
             Ok(())
         })?;
-        Ok(self.got.iter().all(|g| *g) && self.control_got >= self.control_expected)
+        let receipts = if plan.logging { plan.channels.len() } else { 0 };
+        Ok(self.got.iter().all(|g| *g)
+            && self.control_got >= self.control_expected
+            && self.receipts_got >= receipts)
     }
 
     /// A transputer died: zero every drive's command, as a power stage does when its
@@ -968,6 +1038,7 @@ impl<S: Service> PlantActor<S> {
         }
         self.pending.overrun = false;
         self.control_got = 0;
+        self.receipts_got = 0;
         self.got.fill(false);
         self.cycle += 1;
         Ok(())

@@ -83,19 +83,23 @@ pub fn create(
     let c = &experiment.controller;
     let estimates =
         (c.estimate_count() > 0).then(|| (c.estimate_count(), c.estimate_layout().to_string()));
-    let modeled = |channel: xpdcs_topology::Channel| {
-        let (sent, arrived) = plan.modeled(plan.channel_index(channel));
-        (arrived - sent) as f64 * 1e-9
-    };
-    let n = robot.dof();
+    let channels = (0..plan.channels.len())
+        .map(|c| {
+            let (sent, arrived) = plan.modeled(c);
+            xpdcs_log::ChannelTiming {
+                label: plan.channels[c].0.label(),
+                modeled_s: (arrived - sent) as f64 * 1e-9,
+                hops: plan
+                    .modeled_hops(c)
+                    .iter()
+                    .map(|&(from, to, ns)| (plan.link_label(from, to), ns as f64 * 1e-9))
+                    .collect(),
+            }
+        })
+        .collect();
     let header = LogHeader {
         estimates,
-        modeled_state_s: (0..n)
-            .map(|j| modeled(xpdcs_topology::Channel::State(j)))
-            .collect(),
-        modeled_torque_s: (0..n)
-            .map(|j| modeled(xpdcs_topology::Channel::Torque(j)))
-            .collect(),
+        channels,
         joint_names: robot.joint_names().map(str::to_string).collect(),
         metadata,
         attachments,

@@ -6,6 +6,10 @@ use iceoryx2::prelude::ZeroCopySend;
 /// a two-link ANLCT (12).
 pub const MAX_VALUES: usize = 24;
 
+/// Hops a packet records its measured latency for (the log's limit); a longer route keeps
+/// the first ones.
+pub const MAX_HOPS: usize = xpdcs_log::MAX_HOPS;
+
 /// What a packet is, besides a routed logical channel.
 pub mod kind {
     /// A logical channel of the topology; `channel` indexes the plan's channel list.
@@ -23,10 +27,16 @@ pub mod kind {
     /// A transputer's measured latency of one channel at the end of a run (process mode):
     /// values are [messages, p50 ns, p99 ns, max ns, forwarded].
     pub const REPORT: u32 = 6;
-    /// The controller's per-cycle report to the plant when the run is logged: `channel` 0
-    /// carries each joint's state latency (ns), channel 1 ANLCT's estimates, one packet per
-    /// `part` of `MAX_VALUES`.
+    /// The controller's per-cycle report to the plant when the run is logged: ANLCT's
+    /// estimates, one packet per `part` of `MAX_VALUES`.
     pub const CONTROL: u32 = 7;
+    /// When the run is logged, a message's destination tells the plant what it measured:
+    /// `channel` and `cycle` are the message's, `hop_ns` and `hops` its per-hop latency, and
+    /// the value its end-to-end latency (ns).
+    pub const RECEIPT: u32 = 8;
+    /// A transputer's measured latency of one incoming link at the end of a run (process
+    /// mode): `channel` is the sending node, `part` the receiving one, values as REPORT's.
+    pub const LINK_REPORT: u32 = 9;
 }
 
 /// A message between actors. Times are virtual (the model's) except `sent_wall_ns`, the
@@ -44,6 +54,12 @@ pub struct Packet {
     pub arrive_virtual_ns: u64,
     /// Wall clock at the original send, ns since the Unix epoch.
     pub sent_wall_ns: u64,
+    /// Wall clock when the current hop began: the send, or the previous node's receipt.
+    pub hop_wall_ns: u64,
+    /// Measured wall latency of each hop so far (receipt minus the previous receipt, so the
+    /// hops sum to the end-to-end latency), ns.
+    pub hop_ns: [u32; MAX_HOPS],
+    pub hops: u32,
     pub len: u32,
     /// Which part of a message split over several packets (ANLCT's estimates).
     pub part: u32,
@@ -52,13 +68,17 @@ pub struct Packet {
 
 impl Packet {
     pub fn new(kind: u32, channel: u32, cycle: u64) -> Self {
+        let now = wall_ns();
         Packet {
             cycle,
             kind,
             channel,
             sent_virtual_ns: 0,
             arrive_virtual_ns: 0,
-            sent_wall_ns: wall_ns(),
+            sent_wall_ns: now,
+            hop_wall_ns: now,
+            hop_ns: [0; MAX_HOPS],
+            hops: 0,
             len: 0,
             part: 0,
             values: [0.0; MAX_VALUES],
@@ -77,6 +97,22 @@ impl Packet {
 
     pub fn values(&self) -> &[f64] {
         &self.values[..self.len as usize]
+    }
+
+    /// The hop that ends here, at wall time `now`: records its latency and starts the next.
+    pub fn end_hop(&mut self, now: u64) -> u64 {
+        let ns = now.saturating_sub(self.hop_wall_ns);
+        if let Some(slot) = self.hop_ns.get_mut(self.hops as usize) {
+            *slot = u32::try_from(ns).unwrap_or(u32::MAX);
+            self.hops += 1;
+        }
+        self.hop_wall_ns = now;
+        ns
+    }
+
+    /// The per-hop latencies recorded so far, ns.
+    pub fn hop_latencies(&self) -> &[u32] {
+        &self.hop_ns[..self.hops as usize]
     }
 }
 

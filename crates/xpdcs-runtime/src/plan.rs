@@ -13,6 +13,11 @@ pub struct Plan {
     pub period_ns: u64,
     /// Per channel: modeled (sent, arrived) offsets from t_k, ns.
     modeled_ns: Vec<(u64, u64)>,
+    /// Per channel, per hop: (from, to, modeled latency ns), from the previous hop's arrival
+    /// (or the send) to this hop's, so a channel's hops sum to its latency.
+    modeled_hops_ns: Vec<Vec<(NodeId, NodeId, u64)>>,
+    /// Per channel: packets of one message (ANLCT's estimates may need several).
+    parts: Vec<usize>,
     /// Per joint: when its command is applied, ns from t_k.
     pub apply_ns: Vec<u64>,
     /// next_hop[node][channel]
@@ -42,6 +47,31 @@ impl Plan {
                 (ns(m.sent), ns(m.arrived))
             })
             .collect();
+        let modeled_hops_ns = channels
+            .iter()
+            .map(|(c, _, _)| {
+                let m = timing.message(*c).expect("every channel is timed");
+                let mut previous = m.sent;
+                m.hops
+                    .iter()
+                    .map(|h| {
+                        let latency = ns(h.end) - ns(previous);
+                        previous = h.end;
+                        (h.hop.from, h.hop.to, latency)
+                    })
+                    .collect()
+            })
+            .collect();
+        let parts = channels
+            .iter()
+            .map(|(c, _, _)| match c {
+                Channel::Estimates => workload
+                    .estimate_values
+                    .div_ceil(crate::messages::MAX_VALUES)
+                    .max(1),
+                _ => 1,
+            })
+            .collect();
         let nodes = topology.topology.nodes.len();
         let mut next = vec![vec![None; channels.len()]; nodes];
         for (i, route) in routes.iter().enumerate() {
@@ -59,6 +89,8 @@ impl Plan {
             timing,
             period_ns,
             modeled_ns,
+            modeled_hops_ns,
+            parts,
             apply_ns,
             next,
             cycles,
@@ -70,17 +102,72 @@ impl Plan {
         self
     }
 
-    /// Packets of the controller's report per cycle: latencies, then the estimate chunks.
+    /// Packets of the controller's report per cycle: the estimate chunks.
     pub fn control_packets(&self, estimates: usize) -> usize {
-        1 + estimates.div_ceil(crate::messages::MAX_VALUES)
+        estimates.div_ceil(crate::messages::MAX_VALUES)
     }
 
     pub fn control_service() -> String {
         "control".into()
     }
 
-    pub fn controller_report_service() -> String {
-        "wire/controller".into()
+    /// A logged run's wire from a transputer to the plant: its receipts (and the
+    /// controller's estimates).
+    pub fn report_service(&self, node: NodeId) -> String {
+        format!("wire/report/{}", self.topology.topology.nodes[node].name)
+    }
+
+    /// Whether some channel ends at `node` (it sends receipts when the run is logged).
+    pub fn is_destination(&self, node: NodeId) -> bool {
+        self.channels.iter().any(|(_, _, to)| *to == node)
+    }
+
+    /// Packets of one message on `channel`.
+    pub fn parts(&self, channel: usize) -> usize {
+        self.parts[channel]
+    }
+
+    /// The node a packet of `channel` arriving at `node` came from.
+    pub fn previous_hop(&self, node: NodeId, channel: usize) -> Option<NodeId> {
+        self.routes[channel]
+            .hops
+            .iter()
+            .find(|h| h.to == node)
+            .map(|h| h.from)
+    }
+
+    /// Modeled per-hop latencies of `channel`: (from, to, ns).
+    pub fn modeled_hops(&self, channel: usize) -> &[(NodeId, NodeId, u64)] {
+        &self.modeled_hops_ns[channel]
+    }
+
+    /// Every link direction that carries traffic, with the modeled latency of each packet
+    /// that crosses it in one cycle (ns), ordered by (from, to).
+    pub fn link_traffic(&self) -> Vec<((NodeId, NodeId), Vec<u64>)> {
+        let mut links: std::collections::BTreeMap<(NodeId, NodeId), Vec<u64>> =
+            std::collections::BTreeMap::new();
+        for (c, hops) in self.modeled_hops_ns.iter().enumerate() {
+            for &(from, to, latency) in hops {
+                let crossings = links.entry((from, to)).or_default();
+                crossings.extend(std::iter::repeat_n(latency, self.parts[c]));
+            }
+        }
+        links.into_iter().collect()
+    }
+
+    /// Packets that arrive at `node` over links in one cycle.
+    pub fn arrivals_per_cycle(&self, node: NodeId) -> usize {
+        self.link_traffic()
+            .iter()
+            .filter(|((_, to), _)| *to == node)
+            .map(|(_, crossings)| crossings.len())
+            .sum()
+    }
+
+    /// "from->to" by node names.
+    pub fn link_label(&self, from: NodeId, to: NodeId) -> String {
+        let t = &self.topology.topology;
+        format!("{}->{}", t.nodes[from].name, t.nodes[to].name)
     }
 
     pub fn dof(&self) -> usize {

@@ -140,6 +140,7 @@ pub fn run(
         &finished.record,
         &finished.norms,
         &finished.stats,
+        &finished.link_stats,
         wall,
         duration,
     );
@@ -172,6 +173,19 @@ fn end_log(logger: Logger, summary: &Summary) -> Result<xpdcs_log::ChannelCounts
             })
             .map_err(failed)?;
     }
+    for l in &summary.links {
+        logger
+            .link(xpdcs_log::LinkLatency {
+                link: l.link.clone(),
+                messages: l.messages as u64,
+                modeled_mean_s: l.modeled_mean_s,
+                modeled_max_s: l.modeled_max_s,
+                measured_p50_s: l.measured_p50_s,
+                measured_p99_s: l.measured_p99_s,
+                measured_max_s: l.measured_max_s,
+            })
+            .map_err(failed)?;
+    }
     logger
         .end(xpdcs_log::RunEnd {
             wall_s: summary.wall_s,
@@ -190,6 +204,8 @@ struct Finished {
     norms: xpdcs_control::ErrorNorms,
     reports: Vec<NodeReport>,
     stats: Vec<Option<ChannelStats>>,
+    /// By link direction, index from * nodes + to.
+    link_stats: Vec<Option<ChannelStats>>,
 }
 
 impl Finished {
@@ -201,9 +217,14 @@ impl Finished {
     ) -> Result<Self, RunError> {
         let channels = plan.channels.len();
         let mut stats = vec![None; channels];
+        let nodes = plan.topology.topology.nodes.len();
+        let mut link_stats = vec![None; nodes * nodes];
         for r in &reports {
             for (c, st) in r.stats(channels).into_iter().enumerate() {
                 stats[c] = stats[c].or(st);
+            }
+            for (from, st) in r.link_stats(nodes).into_iter().enumerate() {
+                link_stats[from * nodes + r.node] = st;
             }
         }
         Ok(Finished {
@@ -212,6 +233,7 @@ impl Finished {
             norms: plant.norms.clone(),
             reports,
             stats,
+            link_stats,
         })
     }
 }
@@ -533,6 +555,7 @@ fn processes(
         norms: plant.norms.clone(),
         reports: Vec::new(),
         stats: plant.reported.clone(),
+        link_stats: plant.reported_links.clone(),
     };
     finished.reports.push(NodeReport {
         forwarded: plant.reported_forwarded,

@@ -30,6 +30,22 @@ pub struct LatencySummary {
     pub measured_max_s: f64,
 }
 
+/// One link direction: the hop latency of the packets that cross it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LinkSummary {
+    /// "from->to" by node names.
+    pub link: String,
+    pub messages: usize,
+    /// The timing model's hop latency (from the previous node's receipt) of the packets
+    /// crossing it in one cycle: mean and largest, s.
+    pub modeled_mean_s: f64,
+    pub modeled_max_s: f64,
+    /// Wall clock through iceoryx2, s.
+    pub measured_p50_s: f64,
+    pub measured_p99_s: f64,
+    pub measured_max_s: f64,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
     pub topology: String,
@@ -42,6 +58,7 @@ pub struct Summary {
     pub rate_hz: f64,
     pub joints: Vec<JointSummary>,
     pub channels: Vec<LatencySummary>,
+    pub links: Vec<LinkSummary>,
     /// Commands the model lands after the next sample (per command).
     pub late_commands: u64,
     /// Realtime pacing: cycles whose commands came in after the next deadline.
@@ -92,6 +109,7 @@ impl Summary {
         record: &PlantRecord,
         norms: &ErrorNorms,
         stats: &[Option<ChannelStats>],
+        link_stats: &[Option<ChannelStats>],
         wall_s: f64,
         duration_s: f64,
     ) -> Summary {
@@ -124,6 +142,29 @@ impl Summary {
                 }
             })
             .collect();
+        let nodes = plan.topology.topology.nodes.len();
+        let links = plan
+            .link_traffic()
+            .into_iter()
+            .map(|((from, to), crossings)| {
+                let st = link_stats
+                    .get(from * nodes + to)
+                    .copied()
+                    .flatten()
+                    .unwrap_or_default();
+                let max = crossings.iter().copied().max().unwrap_or(0);
+                let mean = crossings.iter().sum::<u64>() as f64 / crossings.len().max(1) as f64;
+                LinkSummary {
+                    link: plan.link_label(from, to),
+                    messages: st.messages,
+                    modeled_mean_s: mean * 1e-9,
+                    modeled_max_s: max as f64 * 1e-9,
+                    measured_p50_s: st.p50_ns as f64 * 1e-9,
+                    measured_p99_s: st.p99_ns as f64 * 1e-9,
+                    measured_max_s: st.max_ns as f64 * 1e-9,
+                }
+            })
+            .collect();
         let mut jitter: Vec<u64> = record
             .jitter_ns
             .iter()
@@ -142,6 +183,7 @@ impl Summary {
             rate_hz: plan.topology.topology.rate_hz,
             joints,
             channels,
+            links,
             late_commands: record.late_commands,
             overruns: record.overruns,
             jitter_p50_s: jitter_at(0.5),
@@ -205,6 +247,23 @@ impl Summary {
                 c.measured_p50_s * 1e6,
                 c.measured_p99_s * 1e6,
                 c.measured_max_s * 1e6
+            );
+        }
+        let _ = writeln!(
+            s,
+            "\nlatency per link (us)      messages   modeled mean/max   measured p50      p99      max"
+        );
+        for l in &self.links {
+            let _ = writeln!(
+                s,
+                "  {:<24} {:>8} {:>8.1} {:>8.1} {:>14.1} {:>8.1} {:>8.1}",
+                l.link,
+                l.messages,
+                l.modeled_mean_s * 1e6,
+                l.modeled_max_s * 1e6,
+                l.measured_p50_s * 1e6,
+                l.measured_p99_s * 1e6,
+                l.measured_max_s * 1e6
             );
         }
         let _ = writeln!(

@@ -2,6 +2,7 @@
 
 pub mod check;
 pub mod model;
+pub mod progress;
 pub mod report;
 pub mod run;
 

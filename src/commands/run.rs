@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
 use xpdcs_runtime::config::LawName;
+use xpdcs_runtime::run::Progress;
 use xpdcs_runtime::{Experiment, IsolationMode, Pacing, RunOptions};
 use xpdcs_topology::{BoundTopology, Topology};
 
@@ -179,7 +180,7 @@ fn load(
     Ok((experiment, bound))
 }
 
-fn law_name(l: LawArg) -> LawName {
+pub fn law_name(l: LawArg) -> LawName {
     match l {
         LawArg::Pd => LawName::Pd,
         LawArg::Nlct => LawName::Nlct,
@@ -225,6 +226,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         launcher: (args.isolation == IsolationArg::Process)
             .then(|| launcher(args, &config))
             .transpose()?,
+        progress: Some(Progress::default()),
     };
     if !args.json {
         let duration = args.duration.unwrap_or(experiment.duration_s);
@@ -237,8 +239,20 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             options.pacing.as_str()
         );
     }
-    let outcome = xpdcs_runtime::run(bound, &experiment, options)
-        .map_err(|e| CliError::Run(e.to_string()))?;
+    let counters = [options.progress.clone().expect("set above")];
+    let bar = super::progress::Bar {
+        counters: &counters,
+        total_cycles: (options.duration_s.unwrap_or(experiment.duration_s) * bound.topology.rate_hz)
+            .round() as u64,
+        rate_hz: bound.topology.rate_hz,
+    };
+    // A bar on a terminal only: `--json` output and logs stay clean.
+    let outcome = if args.json {
+        xpdcs_runtime::run(bound, &experiment, options)
+    } else {
+        super::progress::with_bar(bar, || xpdcs_runtime::run(bound, &experiment, options))
+    }
+    .map_err(|e| CliError::Run(e.to_string()))?;
     if args.json {
         println!(
             "{}",

@@ -755,6 +755,7 @@ pub struct PlantActor<S: Service> {
     pub reported: Vec<Option<ChannelStats>>,
     pub reported_links: Vec<Option<ChannelStats>>,
     pub reported_forwarded: u64,
+    progress: Option<crate::run::Progress>,
     cycle: u64,
 }
 
@@ -844,8 +845,15 @@ impl<S: Service> PlantActor<S> {
             reported: vec![None; plan.channels.len()],
             reported_links: vec![None; plan.topology.topology.nodes.len().pow(2)],
             reported_forwarded: 0,
+            progress: None,
             cycle: 0,
         })
+    }
+
+    /// Publish the completed cycles here (every 64) for a progress display.
+    pub fn with_progress(mut self, progress: Option<crate::run::Progress>) -> Self {
+        self.progress = progress;
+        self
     }
 
     pub fn outlets_connected(&self) -> bool {
@@ -1041,6 +1049,11 @@ impl<S: Service> PlantActor<S> {
         self.receipts_got = 0;
         self.got.fill(false);
         self.cycle += 1;
+        if let Some(progress) = &self.progress
+            && (self.cycle.is_multiple_of(64) || self.cycle == self.plan.cycles)
+        {
+            progress.store(self.cycle, std::sync::atomic::Ordering::Relaxed);
+        }
         Ok(())
     }
 

@@ -105,6 +105,8 @@ pub struct ExperimentConfig {
     pub reference: ReferenceConfig,
     #[serde(default)]
     pub plant: PlantConfig,
+    /// A grid of variations for `xpdcs sweep` (read by xpdcs-sweep; a run ignores it).
+    pub sweep: Option<toml::Table>,
 }
 
 /// An experiment bound to its robot: everything a run needs besides the topology.
@@ -269,6 +271,16 @@ impl Experiment {
         law: Option<LawName>,
     ) -> Result<Experiment, ConfigError> {
         let text = xpdcs_toml::read(path, "experiment configs ship in configs/")?;
+        Experiment::parse(path, text, robot_override, law)
+    }
+
+    /// An experiment from `text`, as if read from `path` (which places its robot).
+    pub fn parse(
+        path: &Path,
+        text: String,
+        robot_override: Option<&Path>,
+        law: Option<LawName>,
+    ) -> Result<Experiment, ConfigError> {
         let src = Source { path, text: &text };
         let mut cfg: ExperimentConfig = src.parse()?;
         if let Some(law) = law {
@@ -301,7 +313,7 @@ impl Experiment {
             duration_s,
             robot_path,
             robot,
-            text: text.clone(),
+            text,
         })
     }
 }

@@ -55,7 +55,7 @@ impl Pacing {
     }
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct RunOptions {
     pub isolation: IsolationMode,
     pub pacing: Pacing,
@@ -66,6 +66,17 @@ pub struct RunOptions {
     /// Process isolation: how to start one transputer (the program and the arguments that
     /// rebuild this run's experiment); `--node`, `--prefix` and `--root` are appended.
     pub launcher: Option<Launcher>,
+    /// Cycles completed so far, stored every 64 cycles for a progress display.
+    pub progress: Option<Progress>,
+}
+
+/// A run's completed cycles, readable from another thread while it runs.
+pub type Progress = std::sync::Arc<std::sync::atomic::AtomicU64>;
+
+/// Where the plant hands what it produces besides the trajectory.
+struct Sinks {
+    log: Option<Logger>,
+    progress: Option<Progress>,
 }
 
 /// How to start a transputer process.
@@ -119,14 +130,23 @@ pub fn run(
         Some(path) => Some(crate::log::create(path, &plan, experiment, &options)?),
         None => None,
     };
+    let sinks = Sinks {
+        log,
+        progress: options.progress.clone(),
+    };
     let started = Instant::now();
     let result = match options.isolation {
-        IsolationMode::Inline => inline(&isolation, &plan, experiment, options.pacing, log),
-        IsolationMode::Thread => threaded(&isolation, &plan, experiment, options.pacing, log),
+        IsolationMode::Inline => inline(&isolation, &plan, experiment, options.pacing, sinks),
+        IsolationMode::Thread => threaded(&isolation, &plan, experiment, options.pacing, sinks),
         IsolationMode::Process => match options.launcher.as_ref() {
-            Some(launcher) => {
-                processes(&isolation, &plan, experiment, options.pacing, launcher, log)
-            }
+            Some(launcher) => processes(
+                &isolation,
+                &plan,
+                experiment,
+                options.pacing,
+                launcher,
+                sinks,
+            ),
             None => Err(RunError("process isolation needs a launcher".into())),
         },
     };
@@ -243,7 +263,7 @@ fn plant_actor<S: Service>(
     isolation: &Isolation,
     plan: &Plan,
     experiment: &Experiment,
-    log: Option<Logger>,
+    sinks: Sinks,
 ) -> Result<PlantActor<S>, RunError> {
     let plant = Plant::new(
         &experiment.robot,
@@ -256,9 +276,10 @@ fn plant_actor<S: Service>(
         plan,
         plant,
         &experiment.reference,
-        log,
+        sinks.log,
         experiment.controller.estimate_count(),
     )
+    .map(|p| p.with_progress(sinks.progress))
 }
 
 fn node_actor<S: Service>(
@@ -283,9 +304,9 @@ fn inline(
     plan: &Plan,
     experiment: &Experiment,
     pacing: Pacing,
-    log: Option<Logger>,
+    sinks: Sinks,
 ) -> Result<Finished, RunError> {
-    let mut plant = plant_actor::<local::Service>(isolation, plan, experiment, log)?;
+    let mut plant = plant_actor::<local::Service>(isolation, plan, experiment, sinks)?;
     let mut nodes = (0..plan.topology.topology.nodes.len())
         .map(|id| node_actor::<local::Service>(isolation, plan, id, experiment))
         .collect::<Result<Vec<_>, _>>()?;
@@ -441,9 +462,9 @@ fn threaded(
     plan: &Plan,
     experiment: &Experiment,
     pacing: Pacing,
-    log: Option<Logger>,
+    sinks: Sinks,
 ) -> Result<Finished, RunError> {
-    let mut plant = plant_actor::<local::Service>(isolation, plan, experiment, log)?;
+    let mut plant = plant_actor::<local::Service>(isolation, plan, experiment, sinks)?;
     let handles: Vec<_> = (0..plan.topology.topology.nodes.len())
         .map(|id| {
             let (isolation, plan, experiment) =
@@ -485,9 +506,9 @@ fn processes(
     experiment: &Experiment,
     pacing: Pacing,
     launcher: &Launcher,
-    log: Option<Logger>,
+    sinks: Sinks,
 ) -> Result<Finished, RunError> {
-    let mut plant = plant_actor::<ipc::Service>(isolation, plan, experiment, log)?;
+    let mut plant = plant_actor::<ipc::Service>(isolation, plan, experiment, sinks)?;
     let mut children: Vec<(usize, std::process::Child)> = Vec::new();
     for id in 0..plan.topology.topology.nodes.len() {
         let name = plan.topology.topology.nodes[id].name.clone();

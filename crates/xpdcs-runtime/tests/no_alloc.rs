@@ -34,6 +34,7 @@ fn allocations_of_a_run(seconds: f64, law: LawName) -> (usize, usize) {
         duration_s: Some(seconds),
         log: None,
         launcher: None,
+        progress: None,
     };
     exclude_size(ICEORYX2_SAMPLE_RC);
     let (before, ours_before) = (allocations(), allocations_not_of_excluded_size());

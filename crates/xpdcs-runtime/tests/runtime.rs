@@ -32,6 +32,7 @@ fn run_file(
         duration_s: Some(duration_s),
         log: None,
         launcher: None,
+        progress: None,
     };
     xpdcs_runtime::run(bound, experiment, options).unwrap_or_else(|e| panic!("{e}"))
 }
@@ -172,6 +173,7 @@ fn realtime_pacing_reports_jitter_and_overruns() {
         duration_s: Some(2.0),
         log: None,
         launcher: None,
+        progress: None,
     };
     let out = xpdcs_runtime::run(t.bind(&names).unwrap(), &e, options).unwrap();
     let s = &out.summary;
@@ -246,6 +248,7 @@ fn the_split_controller_reproduces_single_node_anlct() {
         duration_s: Some(0.1),
         log: None,
         launcher: None,
+        progress: None,
     };
     let err = xpdcs_runtime::run(t.bind(&names).unwrap(), &pd, options).unwrap_err();
     assert!(err.to_string().contains("use --controller anlct"), "{err}");

@@ -42,6 +42,14 @@ enum Command {
     /// schedule, latency from the end-of-run records. Exits 2 on a file that is not an
     /// xpdcs run log, truncated, or unfinished.
     Report(commands::report::ReportArgs),
+    /// Run a grid of experiments in parallel and write up the paper's figures 4-6.
+    ///
+    /// The grid is the experiment file's [sweep] table: laws, omegas, durations,
+    /// topologies and variants (any keys of the file, e.g. drives, gains, payloads). Each
+    /// cell runs inline on its own core and deterministically. Writes results.csv,
+    /// results.md and SVG figures (fig4: link 0's error against time per law; fig5/fig6:
+    /// each law's L2 norm of link 0 / link 1 against omega) into --out.
+    Sweep(commands::sweep::SweepArgs),
     /// One transputer of a process-isolated run; `xpdcs run --isolation process` starts these.
     #[command(hide = true)]
     Node(commands::run::NodeArgs),
@@ -55,6 +63,7 @@ fn main() -> ExitCode {
         Command::Run(args) => commands::run::run(&args),
         Command::Node(args) => commands::run::node(&args),
         Command::Report(args) => commands::report::run(&args),
+        Command::Sweep(args) => commands::sweep::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -5,6 +5,7 @@ pub mod model;
 pub mod progress;
 pub mod report;
 pub mod run;
+pub mod sweep;
 
 use std::fmt;
 

@@ -1,0 +1,339 @@
+//! The `[sweep]` table of an experiment file and the cells it expands to.
+//!
+//! ```toml
+//! [sweep]
+//! laws = ["pd", "nlct", "anlct"]                 # default: the file's controller.law
+//! omega = [2.0, 4.0, 6.0, 8.0]                   # eq. 14-15 (reference.kind = "paper-fig5")
+//! duration_s = [300.0]                           # default: the file's duration_s
+//! topologies = ["../topologies/star.toml"]       # relative to this file (the default)
+//!
+//! [[sweep.variant]]                              # default: the file as it is
+//! name = "fanuc elbow"
+//! plant.drives.elbow = "fanuc-47"                # any keys of the file, merged over it
+//! ```
+//!
+//! Cells are the product topology x variant x duration x omega x law, in that order (the
+//! law varies fastest, so a table reads law by law).
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use xpdcs_control::config::LawName;
+use xpdcs_runtime::Experiment;
+use xpdcs_toml::{ConfigError, Source, Spanned, span_of};
+use xpdcs_topology::{BoundTopology, Topology};
+
+#[derive(Debug, Deserialize)]
+struct SweepFile {
+    sweep: Option<SweepTable>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SweepTable {
+    laws: Option<Vec<LawName>>,
+    omega: Option<Spanned<Vec<f64>>>,
+    duration_s: Option<Spanned<Vec<f64>>>,
+    topologies: Option<Vec<Spanned<String>>>,
+    #[serde(default)]
+    variant: Vec<Spanned<VariantTable>>,
+}
+
+#[derive(Debug, Deserialize)]
+struct VariantTable {
+    name: String,
+    #[serde(flatten)]
+    set: toml::Table,
+}
+
+/// One experiment of the grid, bound to its topology and ready to run.
+#[derive(Debug, Clone)]
+pub struct Cell {
+    pub law: LawName,
+    pub omega: Option<f64>,
+    pub duration_s: f64,
+    /// The topology file's stem ("star").
+    pub topology: String,
+    pub variant: Option<String>,
+    pub experiment: Experiment,
+    pub bound: BoundTopology,
+}
+
+impl Cell {
+    pub fn law_name(&self) -> &'static str {
+        law_str(self.law)
+    }
+
+    /// "anlct omega=8 star fanuc-elbow 300s", naming only what is set.
+    pub fn label(&self) -> String {
+        let mut parts = vec![self.law_name().to_string()];
+        if let Some(w) = self.omega {
+            parts.push(format!("omega={w}"));
+        }
+        parts.push(self.topology.clone());
+        if let Some(v) = &self.variant {
+            parts.push(v.clone());
+        }
+        parts.push(format!("{}s", self.duration_s));
+        parts.join(" ")
+    }
+
+    /// The cell without its law: the group whose laws a figure compares.
+    pub fn group(&self) -> (String, Option<String>, u64, Option<u64>) {
+        (
+            self.topology.clone(),
+            self.variant.clone(),
+            self.duration_s.to_bits(),
+            self.omega.map(f64::to_bits),
+        )
+    }
+}
+
+/// A whole sweep: its cells, and the joints the paper calls link 0 and link 1.
+#[derive(Debug, Clone)]
+pub struct Grid {
+    pub source: PathBuf,
+    pub cells: Vec<Cell>,
+    pub joint_names: Vec<String>,
+    pub link0: usize,
+    pub link1: usize,
+}
+
+/// What the command line may override.
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    pub laws: Option<Vec<LawName>>,
+    pub omega: Option<Vec<f64>>,
+    pub duration_s: Option<f64>,
+}
+
+fn plain(path: &Path, key: &str, message: String, hint: &str) -> ConfigError {
+    ConfigError {
+        file: path.to_path_buf(),
+        position: None,
+        key: key.into(),
+        message,
+        hint: hint.into(),
+    }
+}
+
+/// Merge `over` into `base`, table by table.
+fn merge(base: &mut toml::Table, over: &toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+impl Grid {
+    /// Read `path`'s experiment and `[sweep]`, and build and bind every cell (so a bad
+    /// cell is reported before anything runs).
+    pub fn load(path: &Path, overrides: &Overrides) -> Result<Grid, ConfigError> {
+        // The file as written must be a valid experiment: its errors keep their lines.
+        let base = Experiment::load(path, None, None)?;
+        let src = Source {
+            path,
+            text: &base.text,
+        };
+        let sweep = src.parse::<SweepFile>()?.sweep;
+        let table: toml::Table = toml::from_str(&base.text).expect("parsed above");
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let laws = match (
+            overrides.laws.clone(),
+            sweep.as_ref().and_then(|s| s.laws.clone()),
+        ) {
+            (Some(l), _) | (None, Some(l)) => l,
+            (None, None) => vec![law_of(&table)],
+        };
+        if laws.is_empty() {
+            return Err(plain(
+                path,
+                "sweep.laws",
+                "names no law".into(),
+                "list one or more of \"pd\", \"nlct\", \"anlct\"",
+            ));
+        }
+        let omega_span = sweep
+            .as_ref()
+            .and_then(|s| s.omega.as_ref())
+            .and_then(span_of);
+        let omegas: Vec<Option<f64>> = match (
+            &overrides.omega,
+            sweep.as_ref().and_then(|s| s.omega.as_ref()),
+        ) {
+            (Some(o), _) => o.iter().copied().map(Some).collect(),
+            (None, Some(o)) => o.get_ref().iter().copied().map(Some).collect(),
+            (None, None) => vec![None],
+        };
+        if omegas
+            .iter()
+            .flatten()
+            .any(|w| !(w.is_finite() && *w > 0.0))
+            || omegas.is_empty()
+        {
+            return Err(src.error(
+                omega_span,
+                "sweep.omega",
+                "omega values must be positive",
+                "the paper uses omega = [2.0, 4.0, 6.0, 8.0] (rad/s)",
+            ));
+        }
+        let fig5 = table
+            .get("reference")
+            .and_then(|r| r.get("kind"))
+            .and_then(toml::Value::as_str)
+            == Some("paper-fig5");
+        if omegas.iter().any(Option::is_some) && !fig5 {
+            return Err(src.error(
+                omega_span,
+                "sweep.omega",
+                "omega varies the reference of eq. 14-15, but this file's reference is not kind = \"paper-fig5\"",
+                "set reference.kind = \"paper-fig5\" (with an omega), or remove sweep.omega",
+            ));
+        }
+        let durations: Vec<f64> = match (
+            overrides.duration_s,
+            sweep.as_ref().and_then(|s| s.duration_s.as_ref()),
+        ) {
+            (Some(d), _) => vec![d],
+            (None, Some(d)) => {
+                if d.get_ref().is_empty()
+                    || d.get_ref().iter().any(|v| !(v.is_finite() && *v > 0.0))
+                {
+                    return Err(src.error(
+                        span_of(d),
+                        "sweep.duration_s",
+                        "durations must be positive seconds",
+                        "the paper ran 300 s per cell: duration_s = [300.0]",
+                    ));
+                }
+                d.get_ref().clone()
+            }
+            (None, None) => vec![base.duration_s],
+        };
+        let topologies: Vec<PathBuf> = match sweep.as_ref().and_then(|s| s.topologies.as_ref()) {
+            Some(t) => t.iter().map(|p| dir.join(p.get_ref())).collect(),
+            None => {
+                // The shipped star, beside the configs (or under the working directory).
+                let star = [dir.join("../topologies/star.toml"), PathBuf::from("topologies/star.toml")]
+                    .into_iter()
+                    .find(|p| p.exists())
+                    .ok_or_else(|| {
+                        plain(
+                            path,
+                            "sweep.topologies",
+                            "names no topology, and there is no topologies/star.toml to default to".into(),
+                            "list topology files relative to this file: topologies = [\"../topologies/star.toml\"]",
+                        )
+                    })?;
+                vec![star]
+            }
+        };
+        let variants: Vec<Option<&VariantTable>> = match &sweep {
+            Some(s) if !s.variant.is_empty() => {
+                s.variant.iter().map(|v| Some(v.get_ref())).collect()
+            }
+            _ => vec![None],
+        };
+        let joint_names: Vec<String> = base.robot.joint_names().map(str::to_string).collect();
+        let names: Vec<&str> = joint_names.iter().map(String::as_str).collect();
+        let paper_link = |key: &str, default: &str, fallback: usize| {
+            let name = table
+                .get("reference")
+                .and_then(|r| r.get(key))
+                .and_then(toml::Value::as_str)
+                .unwrap_or(default);
+            base.robot
+                .joint_index(name)
+                .unwrap_or(fallback.min(names.len() - 1))
+        };
+        let (link0, link1) = (
+            paper_link("paper_link0", "elbow", 0),
+            paper_link("paper_link1", "shoulder", 1),
+        );
+        let mut cells = Vec::new();
+        for topology_path in &topologies {
+            let topology = Topology::load(topology_path)?;
+            let stem = topology_path
+                .file_stem()
+                .map_or("topology".into(), |s| s.to_string_lossy().into_owned());
+            for variant in &variants {
+                for &duration_s in &durations {
+                    for &omega in &omegas {
+                        let mut doc = table.clone();
+                        doc.remove("sweep");
+                        if let Some(v) = variant {
+                            merge(&mut doc, &v.set);
+                        }
+                        doc.insert("duration_s".into(), duration_s.into());
+                        if let Some(w) = omega
+                            && let Some(toml::Value::Table(r)) = doc.get_mut("reference")
+                        {
+                            r.insert("omega".into(), w.into());
+                        }
+                        let text = toml::to_string(&doc).expect("a TOML table serializes");
+                        for &law in &laws {
+                            let where_ = format!(
+                                "{} (sweep cell: law {}{}{})",
+                                path.display(),
+                                law_str(law),
+                                omega.map_or(String::new(), |w| format!(", omega {w}")),
+                                variant
+                                    .map_or(String::new(), |v| format!(", variant '{}'", v.name)),
+                            );
+                            // Overrides are merged into a regenerated document, so its
+                            // positions would mislead: the error names the cell instead.
+                            let experiment = Experiment::parse(path, text.clone(), None, Some(law))
+                                .map_err(|e| ConfigError {
+                                    file: PathBuf::from(&where_),
+                                    position: None,
+                                    ..e
+                                })?;
+                            let bound = topology.clone().bind(&names)?;
+                            cells.push(Cell {
+                                law,
+                                omega,
+                                duration_s,
+                                topology: stem.clone(),
+                                variant: variant.map(|v| v.name.clone()),
+                                experiment,
+                                bound,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        Ok(Grid {
+            source: path.to_path_buf(),
+            cells,
+            joint_names,
+            link0,
+            link1,
+        })
+    }
+}
+
+fn law_str(law: LawName) -> &'static str {
+    match law {
+        LawName::Pd => "pd",
+        LawName::Nlct => "nlct",
+        LawName::Anlct => "anlct",
+    }
+}
+
+fn law_of(table: &toml::Table) -> LawName {
+    match table
+        .get("controller")
+        .and_then(|c| c.get("law"))
+        .and_then(toml::Value::as_str)
+    {
+        Some("nlct") => LawName::Nlct,
+        Some("anlct") => LawName::Anlct,
+        _ => LawName::Pd,
+    }
+}

@@ -1,0 +1,220 @@
+//! `xpdcs sweep`: a grid of experiments (laws x omega x durations x topologies x
+//! variants of gains, drives, payloads...) read from an experiment file's `[sweep]` table,
+//! run in parallel, and written up as a CSV, a Markdown table and the paper's figures.
+
+pub mod grid;
+pub mod plot;
+pub mod runner;
+pub mod table;
+
+use std::path::{Path, PathBuf};
+
+pub use grid::{Cell, Grid, Overrides};
+pub use runner::{CellResult, SweepOptions};
+
+/// A file-name part: letters, digits and dots; any other run of characters becomes one '-'.
+pub fn slug(text: &str) -> String {
+    let mut out = String::new();
+    for c in text.chars() {
+        if c.is_ascii_alphanumeric() || c == '.' {
+            out.push(c);
+        } else if !out.ends_with('-') {
+            out.push('-');
+        }
+    }
+    out.trim_matches('-').to_string()
+}
+
+/// One number of a cell's result for a joint (a norm the figures plot).
+type Norm = dyn Fn(&CellResult, usize) -> f64;
+
+/// What distinguishes a cell from the others besides its law, naming only the dimensions
+/// the grid varies ("" when it varies only the law).
+fn group_name(grid: &Grid, cell: &Cell, with_omega: bool) -> String {
+    let varies = |f: &dyn Fn(&Cell) -> String| {
+        let first = f(&grid.cells[0]);
+        grid.cells.iter().any(|c| f(c) != first)
+    };
+    let mut parts = Vec::new();
+    if varies(&|c| c.topology.clone()) {
+        parts.push(cell.topology.clone());
+    }
+    if let Some(v) = &cell.variant {
+        parts.push(v.clone());
+    }
+    if varies(&|c| c.duration_s.to_string()) {
+        parts.push(format!("{}s", cell.duration_s));
+    }
+    if with_omega && varies(&|c| format!("{:?}", c.omega)) {
+        parts.push(format!("omega{}", cell.omega.unwrap_or_default()));
+    }
+    parts.join(" ")
+}
+
+fn file_name(prefix: &str, group: &str) -> String {
+    if group.is_empty() {
+        format!("{prefix}.svg")
+    } else {
+        format!("{prefix}-{}.svg", slug(group))
+    }
+}
+
+/// Write `results.csv`, `results.md` and the figures into `dir`; returns the files.
+pub fn write_outputs(
+    grid: &Grid,
+    results: &[Result<CellResult, String>],
+    dir: &Path,
+) -> Result<Vec<PathBuf>, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let mut written = Vec::new();
+    let mut write = |name: &str, text: String| -> Result<(), String> {
+        let path = dir.join(name);
+        std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+        written.push(path);
+        Ok(())
+    };
+    write("results.csv", table::csv(grid, results))?;
+    write("results.md", table::markdown(grid, results))?;
+    let link0 = &grid.joint_names[grid.link0];
+    let link1 = &grid.joint_names[grid.link1];
+    // Figure 4: link 0's error against time, the laws of each group side by side.
+    let mut groups: Vec<String> = Vec::new();
+    for cell in &grid.cells {
+        let g = group_name(grid, cell, true);
+        if !groups.contains(&g) {
+            groups.push(g);
+        }
+    }
+    for g in &groups {
+        let series: Vec<(String, &[f64], &[f64])> = grid
+            .cells
+            .iter()
+            .zip(results)
+            .filter(|(c, _)| &group_name(grid, c, true) == g)
+            .filter_map(|(c, r)| r.as_ref().ok().map(|r| (c, r)))
+            .map(|(c, r)| {
+                (
+                    c.law_name().to_uppercase(),
+                    r.trace_t.as_slice(),
+                    r.trace_error[grid.link0].as_slice(),
+                )
+            })
+            .collect();
+        if series.is_empty() {
+            continue;
+        }
+        // A short run is drawn sample by sample, as figure 4; a long one as its envelope.
+        let window = grid
+            .cells
+            .iter()
+            .zip(results)
+            .filter(|(c, _)| &group_name(grid, c, true) == g)
+            .find_map(|(_, r)| r.as_ref().ok().and_then(|r| r.window_s));
+        let (path, title, y_label) = match window {
+            None => (
+                dir.join(file_name("fig4", g)),
+                format!("Link 0 ({link0}) position error vs time {g}"),
+                "position error (rad)".to_string(),
+            ),
+            Some(w) => (
+                dir.join(file_name("envelope", g)),
+                format!("Link 0 ({link0}): largest |error| per {w:.1} s {g}"),
+                "max |position error| (rad)".to_string(),
+            ),
+        };
+        plot::time_series(&path, title.trim(), &y_label, &series, window.is_some())?;
+        written.push(path);
+    }
+    // Figures 5 and 6: each law's L2 norm against omega, for link 0 and link 1.
+    let mut families: Vec<String> = Vec::new();
+    for cell in grid.cells.iter().filter(|c| c.omega.is_some()) {
+        let f = group_name(grid, cell, false);
+        if !families.contains(&f) {
+            families.push(f);
+        }
+    }
+    for f in &families {
+        let in_family: Vec<(&Cell, &CellResult)> = grid
+            .cells
+            .iter()
+            .zip(results)
+            .filter(|(c, _)| c.omega.is_some() && &group_name(grid, c, false) == f)
+            .filter_map(|(c, r)| r.as_ref().ok().map(|r| (c, r)))
+            .collect();
+        let omegas = {
+            let mut w: Vec<u64> = in_family
+                .iter()
+                .map(|(c, _)| c.omega.unwrap_or(0.0).to_bits())
+                .collect();
+            w.sort_unstable();
+            w.dedup();
+            w.len()
+        };
+        if omegas < 2 {
+            continue;
+        }
+        // The paper's norm, and the settled RMS that leaves out the start-up transient.
+        let l2 = |r: &CellResult, j: usize| r.summary.joints[j].l2_paper;
+        let settled = |r: &CellResult, j: usize| r.settled_rms[j];
+        let figures: [(&str, usize, &str, &Norm, &str); 4] = [
+            (
+                "fig5",
+                grid.link0,
+                link0,
+                &l2,
+                "L2, eq. 11 as printed (rad)",
+            ),
+            (
+                "fig6",
+                grid.link1,
+                link1,
+                &l2,
+                "L2, eq. 11 as printed (rad)",
+            ),
+            (
+                "fig5-settled",
+                grid.link0,
+                link0,
+                &settled,
+                "RMS of the second half (rad)",
+            ),
+            (
+                "fig6-settled",
+                grid.link1,
+                link1,
+                &settled,
+                "RMS of the second half (rad)",
+            ),
+        ];
+        for (figure, joint, name, norm, y_label) in figures {
+            let mut laws: Vec<&str> = Vec::new();
+            for (c, _) in &in_family {
+                if !laws.contains(&c.law_name()) {
+                    laws.push(c.law_name());
+                }
+            }
+            let series: Vec<(String, Vec<(f64, f64)>)> = laws
+                .iter()
+                .map(|law| {
+                    let points = in_family
+                        .iter()
+                        .filter(|(c, _)| c.law_name() == *law)
+                        .map(|(c, r)| (c.omega.unwrap_or(0.0), norm(r, joint)))
+                        .collect();
+                    (law.to_uppercase(), points)
+                })
+                .collect();
+            let path = dir.join(file_name(figure, f));
+            let link = if joint == grid.link0 { 0 } else { 1 };
+            let what = if figure.ends_with("settled") {
+                "settled RMS"
+            } else {
+                "L2 norm"
+            };
+            let title = format!("{what}: link {link} ({name}) position error {f}");
+            plot::norm_vs_omega(&path, title.trim(), y_label, &series)?;
+            written.push(path);
+        }
+    }
+    Ok(written)
+}

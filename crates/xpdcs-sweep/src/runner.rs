@@ -1,0 +1,166 @@
+//! Run a grid's cells in parallel, each inline on its own thread (one core per cell is
+//! the fastest mode: no wake-ups, no context switches) and each deterministic.
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use xpdcs_control::Setpoint;
+use xpdcs_runtime::run::Progress;
+use xpdcs_runtime::{IsolationMode, Pacing, RunOptions, Summary};
+
+use crate::grid::{Cell, Grid};
+
+/// At most this many points of each joint's error are kept for the plots.
+pub const TRACE_POINTS: usize = 4000;
+
+/// Runs up to this long (s) are plotted sample by sample, as figure 4; longer ones as the
+/// largest |e| of each window of `ENVELOPE_WINDOW_S`.
+pub const RAW_TRACE_MAX_S: f64 = 20.0;
+pub const ENVELOPE_WINDOW_S: f64 = 2.0;
+
+/// What one cell produced.
+#[derive(Debug, Clone)]
+pub struct CellResult {
+    pub summary: Summary,
+    /// Simulated time (s) and, per joint, the tracking error (rad) at each sample, or for
+    /// runs longer than `TRACE_POINTS` cycles the largest |e| of each window that starts
+    /// there (`window_s`): a raw trace of 300 s would alias the oscillation.
+    pub trace_t: Vec<f64>,
+    pub trace_error: Vec<Vec<f64>>,
+    pub window_s: Option<f64>,
+    /// Per joint: RMS error over the second half of the run, rad. The whole-run norms
+    /// weigh the start-up transient (the arm starts at rest, the reference does not);
+    /// this is the tracking once it has settled (and ANLCT has learned).
+    pub settled_rms: Vec<f64>,
+}
+
+/// How to run a sweep.
+#[derive(Debug, Clone)]
+pub struct SweepOptions {
+    pub jobs: usize,
+    /// Write each cell's MCAP log into this directory.
+    pub logs: Option<PathBuf>,
+}
+
+/// One counter of completed cycles per cell, for a progress display.
+pub fn counters(grid: &Grid) -> Vec<Progress> {
+    grid.cells.iter().map(|_| Progress::default()).collect()
+}
+
+/// A log file name for a cell: its index and label, filesystem-safe.
+pub fn log_name(index: usize, cell: &Cell) -> String {
+    format!("{index:02}-{}.mcap", crate::slug(&cell.label()))
+}
+
+fn run_cell(cell: &Cell, log: Option<PathBuf>, progress: Progress) -> Result<CellResult, String> {
+    let options = RunOptions {
+        isolation: IsolationMode::Inline,
+        pacing: Pacing::Fast,
+        duration_s: None,
+        log,
+        launcher: None,
+        progress: Some(progress),
+    };
+    let outcome = xpdcs_runtime::run(cell.bound.clone(), &cell.experiment, options)
+        .map_err(|e| e.to_string())?;
+    // The error trace, from the plant's true positions and the reference at each sample.
+    let n = cell.experiment.robot.dof();
+    let cycles = outcome.record.true_q.len() / n.max(1);
+    let period = outcome.plan.period();
+    let envelope = cycles as f64 * period > RAW_TRACE_MAX_S;
+    // Raw samples (every `step`-th) for a short run; for a long one, windows long enough
+    // to hold a peak of eq. 14-15's slowest sine at omega = 2 (half its 4 s period), so the
+    // envelope shows convergence rather than the oscillation.
+    let step = if envelope {
+        cycles
+            .div_ceil(TRACE_POINTS)
+            .max((ENVELOPE_WINDOW_S / period).round() as usize)
+    } else {
+        cycles.div_ceil(TRACE_POINTS).max(1)
+    };
+    let mut setpoints = vec![Setpoint::default(); n];
+    let mut trace_t = Vec::with_capacity(cycles / step + 1);
+    let mut trace_error: Vec<Vec<f64>> = vec![Vec::with_capacity(cycles / step + 1); n];
+    for start in (0..cycles).step_by(step) {
+        trace_t.push(start as f64 * period);
+        let window = if envelope {
+            start..(start + step).min(cycles)
+        } else {
+            start..start + 1
+        };
+        for trace in trace_error.iter_mut() {
+            trace.push(0.0);
+        }
+        for k in window {
+            cell.experiment
+                .reference
+                .sample(k as f64 * period, &mut setpoints);
+            for (j, trace) in trace_error.iter_mut().enumerate() {
+                let e = outcome.record.true_q[k * n + j] - setpoints[j].position;
+                let slot = trace.last_mut().expect("pushed above");
+                *slot = if envelope { slot.max(e.abs()) } else { e };
+            }
+        }
+    }
+    let mut settled = vec![0.0; n];
+    let from = cycles / 2;
+    for k in from..cycles {
+        cell.experiment
+            .reference
+            .sample(k as f64 * period, &mut setpoints);
+        for j in 0..n {
+            let e = outcome.record.true_q[k * n + j] - setpoints[j].position;
+            settled[j] += e * e;
+        }
+    }
+    let settled_rms = settled
+        .iter()
+        .map(|s| (s / (cycles - from).max(1) as f64).sqrt())
+        .collect();
+    Ok(CellResult {
+        summary: outcome.summary,
+        settled_rms,
+        trace_t,
+        trace_error,
+        window_s: envelope.then_some(step as f64 * period),
+    })
+}
+
+/// Run every cell on `options.jobs` threads; `on_done(index, result, wall_s)` is called as
+/// each finishes. Results come back in cell order.
+pub fn run(
+    grid: &Grid,
+    options: &SweepOptions,
+    progress: &[Progress],
+    on_done: impl Fn(usize, &Result<CellResult, String>, f64) + Sync,
+) -> Vec<Result<CellResult, String>> {
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<CellResult, String>>>> =
+        Mutex::new(vec![None; grid.cells.len()]);
+    let jobs = options.jobs.clamp(1, grid.cells.len().max(1));
+    std::thread::scope(|s| {
+        for _ in 0..jobs {
+            s.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(cell) = grid.cells.get(i) else {
+                        break;
+                    };
+                    let log = options.logs.as_ref().map(|d| d.join(log_name(i, cell)));
+                    let started = Instant::now();
+                    let result = run_cell(cell, log, progress[i].clone());
+                    on_done(i, &result, started.elapsed().as_secs_f64());
+                    results.lock().expect("no worker panics holding it")[i] = Some(result);
+                }
+            });
+        }
+    });
+    results
+        .into_inner()
+        .expect("workers are done")
+        .into_iter()
+        .map(|r| r.expect("every cell ran"))
+        .collect()
+}

@@ -1,0 +1,103 @@
+//! The sweep's tables: a CSV for tools and a Markdown table for people. Neither holds a
+//! wall time, so equal sweeps write equal bytes.
+
+use std::fmt::Write as _;
+
+use crate::grid::Grid;
+use crate::runner::CellResult;
+
+/// One row per cell that ran: its coordinates, then per joint L2 (eq. 11 as printed), RMS,
+/// max |e| and the RMS of the run's second half, late commands, modeled slack and the
+/// trajectory fingerprint.
+pub fn csv(grid: &Grid, results: &[Result<CellResult, String>]) -> String {
+    let mut s = String::from("cell,law,omega,topology,variant,duration_s");
+    for j in &grid.joint_names {
+        let _ = write!(s, ",{j}_l2_paper,{j}_rms,{j}_max_abs,{j}_rms_settled");
+    }
+    s.push_str(",late_commands,slack_s,trajectory_fnv1a\n");
+    for (i, (cell, result)) in grid.cells.iter().zip(results).enumerate() {
+        let Ok(r) = result else { continue };
+        let _ = write!(
+            s,
+            "{i},{},{},{},{},{}",
+            cell.law_name(),
+            cell.omega.map_or(String::new(), |w| w.to_string()),
+            cell.topology,
+            cell.variant.clone().unwrap_or_default(),
+            cell.duration_s
+        );
+        for (j, settled) in r.summary.joints.iter().zip(&r.settled_rms) {
+            let _ = write!(
+                s,
+                ",{:e},{:e},{:e},{:e}",
+                j.l2_paper, j.rms, j.max_abs, settled
+            );
+        }
+        let _ = writeln!(
+            s,
+            ",{},{:e},{}",
+            r.summary.late_commands, r.summary.slack_s, r.summary.trajectory_fnv1a
+        );
+    }
+    s
+}
+
+/// The same cells as a Markdown table, the paper's link 0 and link 1 first.
+pub fn markdown(grid: &Grid, results: &[Result<CellResult, String>]) -> String {
+    let first = [grid.link0, grid.link1];
+    let mut order: Vec<usize> = first.to_vec();
+    order.dedup();
+    order.extend((0..grid.joint_names.len()).filter(|j| !first.contains(j)));
+    let paper = |j: usize| {
+        if j == grid.link0 {
+            " (link 0)"
+        } else if j == grid.link1 {
+            " (link 1)"
+        } else {
+            ""
+        }
+    };
+    let mut s = format!(
+        "Tracking error per cell of `{}`, in rad: L2 is eq. 11 as printed, (1/t)(integral e^2 dt)^(1/2); RMS and max |e| over the whole run; settled is the RMS of its second half.\n\n| law | omega (rad/s) | topology | variant | t (s) |",
+        grid.source.display()
+    );
+    for &j in &order {
+        let _ = write!(
+            s,
+            " {}{} L2 | RMS | max | settled |",
+            grid.joint_names[j],
+            paper(j)
+        );
+    }
+    s.push_str(" late |\n|---|---|---|---|---|");
+    s.push_str(&"---|---|---|---|".repeat(order.len()));
+    s.push_str("---|\n");
+    for (cell, result) in grid.cells.iter().zip(results) {
+        let _ = write!(
+            s,
+            "| {} | {} | {} | {} | {} |",
+            cell.law_name(),
+            cell.omega.map_or("-".into(), |w| w.to_string()),
+            cell.topology,
+            cell.variant.clone().unwrap_or("-".into()),
+            cell.duration_s
+        );
+        match result {
+            Ok(r) => {
+                for &j in &order {
+                    let e = &r.summary.joints[j];
+                    let _ = write!(
+                        s,
+                        " {:.3e} | {:.3e} | {:.3e} | {:.3e} |",
+                        e.l2_paper, e.rms, e.max_abs, r.settled_rms[j]
+                    );
+                }
+                let _ = writeln!(s, " {} |", r.summary.late_commands);
+            }
+            Err(e) => {
+                let _ = writeln!(s, " failed: {} |", e.replace('|', "/"));
+            }
+        }
+    }
+    s
+}

@@ -1,0 +1,145 @@
+//! `xpdcs sweep`: run the grid of an experiment file's `[sweep]` table in parallel.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::Args;
+use xpdcs_sweep::{Grid, Overrides, SweepOptions};
+
+use super::CliError;
+use super::check::LawArg;
+use super::progress::{Bar, with_bar};
+
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// An experiment file with a [sweep] table (configs/fig4.toml, configs/fig5.toml).
+    pub config: PathBuf,
+    /// Where the CSV, the Markdown table and the figures go [default: sweeps/<config name>].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Cells run at once, each on its own core [default: the machine's cores].
+    #[arg(long, value_name = "N")]
+    pub jobs: Option<usize>,
+    /// Only these laws, instead of the file's sweep.laws (e.g. pd,nlct).
+    #[arg(long, value_delimiter = ',', value_name = "LAWS")]
+    pub laws: Option<Vec<LawArg>>,
+    /// Only these omegas (rad/s), instead of the file's sweep.omega (e.g. 2,8).
+    #[arg(long, value_delimiter = ',', value_name = "W")]
+    pub omega: Option<Vec<f64>>,
+    /// Every cell this long (s), instead of the file's durations.
+    #[arg(long, value_name = "SECONDS")]
+    pub duration: Option<f64>,
+    /// Also write each cell's MCAP log into <out>/logs (off by default: a 300 s cell's
+    /// log is about 90 MB and logging doubles a cell's run time).
+    #[arg(long)]
+    pub logs: bool,
+}
+
+pub fn run(args: &SweepArgs) -> Result<(), CliError> {
+    if let Some(w) = args
+        .omega
+        .iter()
+        .flatten()
+        .find(|w| !(w.is_finite() && **w > 0.0))
+    {
+        return Err(CliError::Input(format!(
+            "--omega {w}: omegas must be positive rad/s"
+        )));
+    }
+    if let Some(d) = args.duration.filter(|d| !(d.is_finite() && *d > 0.0)) {
+        return Err(CliError::Input(format!(
+            "--duration {d}: give a positive number of seconds"
+        )));
+    }
+    let overrides = Overrides {
+        laws: args
+            .laws
+            .as_ref()
+            .map(|l| l.iter().map(|a| super::run::law_name(*a)).collect()),
+        omega: args.omega.clone(),
+        duration_s: args.duration,
+    };
+    let grid = Grid::load(&args.config, &overrides).map_err(|e| CliError::Input(e.to_string()))?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        let stem = args
+            .config
+            .file_stem()
+            .map_or("sweep".into(), |s| s.to_string_lossy().into_owned());
+        PathBuf::from("sweeps").join(stem)
+    });
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let logs = args.logs.then(|| out.join("logs"));
+    if let Some(dir) = &logs {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| CliError::Run(format!("{}: {e}", dir.display())))?;
+    }
+    let simulated: f64 = grid.cells.iter().map(|c| c.duration_s).sum();
+    eprintln!(
+        "sweep of {} cells from {} ({simulated:.0} simulated s) on {jobs} threads...",
+        grid.cells.len(),
+        args.config.display()
+    );
+    let counters = xpdcs_sweep::runner::counters(&grid);
+    let bar = Bar {
+        counters: &counters,
+        total_cycles: grid
+            .cells
+            .iter()
+            .map(|c| c.bound.topology.rate_hz * c.duration_s)
+            .sum::<f64>()
+            .round() as u64,
+        rate_hz: grid.cells[0].bound.topology.rate_hz,
+    };
+    let started = Instant::now();
+    let total = grid.cells.len();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let options = SweepOptions { jobs, logs };
+    let results = with_bar(bar, || {
+        xpdcs_sweep::runner::run(&grid, &options, &counters, |i, result, wall| {
+            let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            let cell = &grid.cells[i];
+            let what = match result {
+                Ok(r) => {
+                    let e0 = &r.summary.joints[grid.link0];
+                    let e1 = &r.summary.joints[grid.link1];
+                    format!("link 0 RMS {:.3e}, link 1 RMS {:.3e} rad", e0.rms, e1.rms)
+                }
+                Err(e) => format!("FAILED: {e}"),
+            };
+            // \r and padding overwrite the progress bar's line on a terminal.
+            eprintln!(
+                "\r[{n}/{total}] {}: {what} ({wall:.1} s){:20}",
+                cell.label(),
+                ""
+            );
+        })
+    });
+    let wall = started.elapsed().as_secs_f64();
+    let files = xpdcs_sweep::write_outputs(&grid, &results, &out).map_err(CliError::Run)?;
+    print!("{}", xpdcs_sweep::table::markdown(&grid, &results));
+    println!(
+        "\n{total} cells, {simulated:.0} simulated s in {wall:.1} s wall ({:.1} simulated s per wall s) on {jobs} threads",
+        simulated / wall
+    );
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    let failed: Vec<String> = grid
+        .cells
+        .iter()
+        .zip(&results)
+        .filter_map(|(c, r)| r.as_ref().err().map(|e| format!("{}: {e}", c.label())))
+        .collect();
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(CliError::Run(format!(
+            "{} of {total} cells failed:\n  {}",
+            failed.len(),
+            failed.join("\n  ")
+        )))
+    }
+}

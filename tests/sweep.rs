@@ -94,6 +94,10 @@ fn sweep_files_with_mistakes_exit_2_and_say_what_to_fix() {
             &["variant 'warp'", "unknown drive preset 'warp-drive'"][..],
         ),
         ("unknown-key.toml", &["unknown field `law`", ":10:"][..]),
+        (
+            "no-topologies.toml",
+            &["sweep.topologies", "empty list"][..],
+        ),
     ] {
         let path = format!("tests/fixtures/bad-sweep/{file}");
         let out = xpdcs(&["sweep", &path, "--out", "/nonexistent/never-written"]);

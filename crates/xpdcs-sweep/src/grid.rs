@@ -233,6 +233,14 @@ impl Grid {
                 vec![star]
             }
         };
+        if topologies.is_empty() {
+            return Err(plain(
+                path,
+                "sweep.topologies",
+                "is an empty list".into(),
+                "name one or more topology files relative to this file, or remove the key for the star",
+            ));
+        }
         let variants: Vec<Option<&VariantTable>> = match &sweep {
             Some(s) if !s.variant.is_empty() => {
                 s.variant.iter().map(|v| Some(v.get_ref())).collect()

@@ -26,15 +26,22 @@ fn run_file(
     let t = Topology::load(topology).unwrap_or_else(|e| panic!("{e}"));
     let names: Vec<&str> = experiment.robot.joint_names().collect();
     let bound = t.bind(&names).unwrap();
+    let progress = xpdcs_runtime::run::Progress::default();
     let options = RunOptions {
         isolation,
         pacing: Pacing::Fast,
         duration_s: Some(duration_s),
         log: None,
         launcher: None,
-        progress: None,
+        progress: Some(progress.clone()),
     };
-    xpdcs_runtime::run(bound, experiment, options).unwrap_or_else(|e| panic!("{e}"))
+    let outcome = xpdcs_runtime::run(bound, experiment, options).unwrap_or_else(|e| panic!("{e}"));
+    // A progress display sees every cycle, the last one included.
+    assert_eq!(
+        progress.load(std::sync::atomic::Ordering::Relaxed),
+        outcome.plan.cycles
+    );
+    outcome
 }
 
 fn run(

@@ -95,23 +95,10 @@ pub fn summarize(log: &std::path::Path) -> Result<Summary, CliError> {
                 overruns += u64::from(v["overrun"].as_bool() == Some(true));
                 jitter.push((number(&v, "release_jitter_s")? * 1e9).round().max(0.0) as u64);
             }
-            "/net/latency" => channels.push(LatencySummary {
-                channel: v["channel"].as_str().unwrap_or_default().to_string(),
-                messages: number(&v, "messages")? as usize,
-                modeled_s: number(&v, "modeled_s")?,
-                measured_p50_s: number(&v, "measured_p50_s")?,
-                measured_p99_s: number(&v, "measured_p99_s")?,
-                measured_max_s: number(&v, "measured_max_s")?,
-            }),
-            "/net/links" => links.push(LinkSummary {
-                link: v["link"].as_str().unwrap_or_default().to_string(),
-                messages: number(&v, "messages")? as usize,
-                modeled_mean_s: number(&v, "modeled_mean_s")?,
-                modeled_max_s: number(&v, "modeled_max_s")?,
-                measured_p50_s: number(&v, "measured_p50_s")?,
-                measured_p99_s: number(&v, "measured_p99_s")?,
-                measured_max_s: number(&v, "measured_max_s")?,
-            }),
+            "/net/latency" => channels
+                .push(serde_json::from_value(v).map_err(|e| bad(log, format!("{topic}: {e}")))?),
+            "/net/links" => links
+                .push(serde_json::from_value(v).map_err(|e| bad(log, format!("{topic}: {e}")))?),
             _ => end = Some(v),
         }
     }

@@ -85,30 +85,6 @@ pub struct ChannelTiming {
     pub hops: Vec<(String, f64)>,
 }
 
-/// Modeled and measured latency of one link direction over the run (`/net/links`).
-#[derive(Debug, Clone, PartialEq)]
-pub struct LinkLatency {
-    pub link: String,
-    pub messages: u64,
-    /// Modeled hop latency of the packets that cross it in a cycle: mean and largest.
-    pub modeled_mean_s: f64,
-    pub modeled_max_s: f64,
-    pub measured_p50_s: f64,
-    pub measured_p99_s: f64,
-    pub measured_max_s: f64,
-}
-
-/// Measured latency of one logical channel over the run (`/net/latency`).
-#[derive(Debug, Clone, PartialEq)]
-pub struct ChannelLatency {
-    pub channel: String,
-    pub messages: u64,
-    pub modeled_s: f64,
-    pub measured_p50_s: f64,
-    pub measured_p99_s: f64,
-    pub measured_max_s: f64,
-}
-
 /// The end of a run (`/run/end`): what only the run knows, so a report can repeat its summary.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunEnd {
@@ -124,8 +100,8 @@ pub struct RunEnd {
 #[derive(Debug, Clone, PartialEq)]
 enum Item {
     Cycle(CycleRecord),
-    Latency(ChannelLatency),
-    Link(LinkLatency),
+    /// An end-of-run record on `/net/latency` or `/net/links`, already serialized.
+    Summary(&'static str, Value),
     End(RunEnd),
 }
 
@@ -502,20 +478,7 @@ impl Writer {
         let t = self.last_ns;
         match item {
             Item::Cycle(r) => self.cycle(r),
-            Item::Latency(l) => {
-                let v = json!({
-                    "channel": l.channel, "messages": l.messages, "modeled_s": l.modeled_s,
-                    "measured_p50_s": l.measured_p50_s, "measured_p99_s": l.measured_p99_s, "measured_max_s": l.measured_max_s,
-                });
-                self.write("/net/latency", 0, t, t, &v)
-            }
-            Item::Link(l) => {
-                let v = json!({
-                    "link": l.link, "messages": l.messages, "modeled_mean_s": l.modeled_mean_s, "modeled_max_s": l.modeled_max_s,
-                    "measured_p50_s": l.measured_p50_s, "measured_p99_s": l.measured_p99_s, "measured_max_s": l.measured_max_s,
-                });
-                self.write("/net/links", 0, t, t, &v)
-            }
+            Item::Summary(topic, v) => self.write(topic, 0, t, t, v),
             Item::End(e) => {
                 let v = json!({ "wall_s": e.wall_s, "realtime_factor": e.realtime_factor, "slack_s": e.slack_s, "trajectory_fnv1a": e.trajectory_fnv1a });
                 self.write("/run/end", 0, t, t, &v)
@@ -589,14 +552,19 @@ impl Logger {
         self.send(Item::Cycle(*record))
     }
 
-    /// Record a channel's measured latency over the run (after the last cycle).
-    pub fn latency(&self, latency: ChannelLatency) -> Result<(), LogError> {
-        self.send(Item::Latency(latency))
-    }
-
-    /// Record a link direction's latency over the run (after the last cycle).
-    pub fn link(&self, latency: LinkLatency) -> Result<(), LogError> {
-        self.send(Item::Link(latency))
+    /// Record one channel's (`/net/latency`) or one link direction's (`/net/links`)
+    /// latency over the run, after the last cycle. The record's fields are those of the
+    /// topic's schema ([`schema::LATENCY`], [`schema::LINKS`]).
+    pub fn summary(
+        &self,
+        topic: &'static str,
+        record: &impl serde::Serialize,
+    ) -> Result<(), LogError> {
+        if ![schema::LATENCY.0, schema::LINKS.0].contains(&topic) {
+            return Err(LogError(format!("{topic} is not an end-of-run topic")));
+        }
+        let value = serde_json::to_value(record).map_err(|e| LogError(format!("{topic}: {e}")))?;
+        self.send(Item::Summary(topic, value))
     }
 
     /// Record the end of the run (after the last cycle).

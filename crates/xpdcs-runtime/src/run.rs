@@ -183,27 +183,12 @@ fn end_log(logger: Logger, summary: &Summary) -> Result<xpdcs_log::ChannelCounts
     let failed = |e: xpdcs_log::LogError| RunError(e.to_string());
     for c in &summary.channels {
         logger
-            .latency(xpdcs_log::ChannelLatency {
-                channel: c.channel.clone(),
-                messages: c.messages as u64,
-                modeled_s: c.modeled_s,
-                measured_p50_s: c.measured_p50_s,
-                measured_p99_s: c.measured_p99_s,
-                measured_max_s: c.measured_max_s,
-            })
+            .summary(xpdcs_log::schema::LATENCY.0, c)
             .map_err(failed)?;
     }
     for l in &summary.links {
         logger
-            .link(xpdcs_log::LinkLatency {
-                link: l.link.clone(),
-                messages: l.messages as u64,
-                modeled_mean_s: l.modeled_mean_s,
-                modeled_max_s: l.modeled_max_s,
-                measured_p50_s: l.measured_p50_s,
-                measured_p99_s: l.measured_p99_s,
-                measured_max_s: l.measured_max_s,
-            })
+            .summary(xpdcs_log::schema::LINKS.0, l)
             .map_err(failed)?;
     }
     logger

@@ -1,6 +1,6 @@
 //! The end-of-run summary: tracking per joint, latency per channel, the schedule.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use xpdcs_control::ErrorNorms;
 
 use crate::actors::{ChannelStats, PlantRecord};
@@ -18,7 +18,8 @@ pub struct JointSummary {
     pub max_abs: f64,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// Also the `/net/latency` record of a run log, field for field.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LatencySummary {
     pub channel: String,
     pub messages: usize,
@@ -30,8 +31,9 @@ pub struct LatencySummary {
     pub measured_max_s: f64,
 }
 
-/// One link direction: the hop latency of the packets that cross it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// One link direction: the hop latency of the packets that cross it. Also the `/net/links`
+/// record of a run log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LinkSummary {
     /// "from->to" by node names.
     pub link: String,

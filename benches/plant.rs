@@ -32,7 +32,7 @@ fn plant(c: &mut Criterion) {
                 b.iter(|| {
                     let t = k as f64 / 800.0;
                     for j in 0..n {
-                        plant.command(j, (t * 3.0 + j as f64).sin(), t);
+                        plant.command(j, (t * 3.0 + j as f64).sin());
                     }
                     plant.advance_period();
                     k += 1;

@@ -53,8 +53,8 @@ fn runtime(c: &mut Criterion) {
                 "{plant}/{mode}: {:.1} simulated s per wall s; one hop ({}) p50 {:.1} us, p99 {:.1} us",
                 s.realtime_factor,
                 hop.channel,
-                hop.measured_p50_s * 1e6,
-                hop.measured_p99_s * 1e6
+                hop.host_p50_s * 1e6,
+                hop.host_p99_s * 1e6
             );
             group.bench_function(format!("{plant}_{mode}"), |b| {
                 b.iter(|| once(&e, isolation, 1.0))
@@ -119,8 +119,8 @@ fn runtime(c: &mut Criterion) {
         println!(
             "rapier/process: {:.1} simulated s per wall s; one hop (state0) p50 {:.1} us, p99 {:.1} us",
             doc["realtime_factor"].as_f64().unwrap(),
-            doc["channels"][0]["measured_p50_s"].as_f64().unwrap() * 1e6,
-            doc["channels"][0]["measured_p99_s"].as_f64().unwrap() * 1e6
+            doc["channels"][0]["host_p50_s"].as_f64().unwrap() * 1e6,
+            doc["channels"][0]["host_p99_s"].as_f64().unwrap() * 1e6
         );
     }
 }

@@ -27,8 +27,8 @@ fn shipped_topologies_pass_and_print_the_budget() {
         for needle in [
             "nodes",
             "links",
-            "routes and modeled latency",
-            "slack to the 1250.0 us period",
+            "routes and predicted latency",
+            "slack of the last command to the 1250.0 us period",
         ] {
             assert!(text.contains(needle), "{path} lacks '{needle}':\n{text}");
         }
@@ -45,7 +45,19 @@ fn json_has_routes_and_timing() {
     let state1 = routes.iter().find(|r| r["channel"] == "state1").unwrap();
     assert_eq!(state1["path"], serde_json::json!(["act1", "act0", "ctrl"]));
     assert!(doc["timing"]["slack_s"].as_f64().unwrap() > 0.0);
-    assert_eq!(doc["timing"]["meets_deadline"], true);
+    assert_eq!(doc["timing"]["fits"], true);
+    // Latency is from the sender's output to the receiver's input, in seconds.
+    assert_eq!(state1["latency_s"].as_f64().unwrap(), 16.9e-6);
+    assert_eq!(state1["hop_timing"].as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn the_deadlocking_example_is_predicted_to_deadlock() {
+    let out = xpdcs(&["check", "topologies/chain-seq-deadlock.toml"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("the cycle DEADLOCKS"), "{text}");
+    assert!(text.contains("state0 never delivered"), "{text}");
 }
 
 #[test]
@@ -71,7 +83,8 @@ fn anlct_on_the_puma_tree_misses_the_t800_deadline() {
     ]);
     assert!(out.status.success());
     let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(doc["timing"]["meets_deadline"], false, "{doc}");
+    assert_eq!(doc["timing"]["fits"], false, "{doc}");
+    assert!(doc["timing"]["slack_s"].as_f64().unwrap() < 0.0, "{doc}");
 }
 
 #[test]

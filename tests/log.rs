@@ -39,7 +39,6 @@ fn a_run_log_reads_back_with_every_message() {
         "/torque",
         "/sched/cycle",
         "/tf",
-        "/net/messages",
         "/anlct/params",
     ] {
         assert_eq!(
@@ -48,7 +47,12 @@ fn a_run_log_reads_back_with_every_message() {
             "{topic}: one message per cycle"
         );
     }
+    // One record per message of the six channels; the last cycle's may still be in flight.
+    let messages = counts["/net/messages"];
+    assert!((6 * 1998..=6 * 2000).contains(&messages), "{messages}");
     assert_eq!(counts.get("/robot_description"), Some(&1));
+    assert_eq!(counts.get("/net/nodes"), Some(&4));
+    assert_eq!(counts.get("/run/end"), Some(&1));
 }
 
 /// SIGINT and SIGTERM end a run with an error and a finished, readable log.
@@ -96,9 +100,10 @@ fn signals_leave_a_finished_log() {
     }
 }
 
-/// Every message's latency is logged hop by hop: the hops follow its route, their modeled
-/// latencies sum to the channel's, their measured ones to the message's; and each link
-/// direction's count in `/net/links` is the packets that crossed it.
+/// Every message is logged with its emulated hops: they follow its route, one after the
+/// other, each lasting the link's time for the message, and the chain's messages repeat the
+/// static model's timeline (it fits in its period). The wall-clock hops are logged apart.
+/// Each link direction's count in `/net/links` is the messages that crossed it.
 #[test]
 fn every_message_is_logged_hop_by_hop() {
     let path = std::env::temp_dir().join(format!("xpdcs-hops-{}.mcap", std::process::id()));
@@ -118,6 +123,17 @@ fn every_message_is_logged_hop_by_hop() {
     let bytes = std::fs::read(&path).unwrap();
     std::fs::remove_file(&path).ok();
     let ns = |v: &serde_json::Value| (v.as_f64().unwrap() * 1e9).round() as i64;
+    let predicted: std::collections::BTreeMap<String, i64> = summary["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            (
+                c["channel"].as_str().unwrap().to_string(),
+                ns(&c["predicted_s"]),
+            )
+        })
+        .collect();
     let mut messages = 0;
     let mut crossings = std::collections::BTreeMap::<String, u64>::new();
     let mut links = Vec::new();
@@ -127,44 +143,59 @@ fn every_message_is_logged_hop_by_hop() {
         match message.channel.topic.as_str() {
             "/net/messages" => {
                 messages += 1;
-                let channels = v.as_object().unwrap();
-                assert_eq!(channels.len(), 4, "state and torque of two joints");
-                for (channel, m) in channels {
-                    let hops = m["hops"].as_array().unwrap();
-                    let route: Vec<&str> =
-                        hops.iter().map(|h| h["link"].as_str().unwrap()).collect();
-                    let expected: &[&str] = match channel.as_str() {
-                        "state0" => &["act0->ctrl"],
-                        "state1" => &["act1->act0", "act0->ctrl"],
-                        "torque0" => &["ctrl->act0"],
-                        "torque1" => &["ctrl->act0", "act0->act1"],
-                        other => panic!("unexpected channel {other}"),
-                    };
-                    assert_eq!(route, expected, "{channel}");
-                    let modeled: i64 = hops.iter().map(|h| ns(&h["modeled_s"])).sum();
-                    assert_eq!(modeled, ns(&m["modeled_s"]), "{channel}: modeled hops");
-                    let measured: i64 = hops.iter().map(|h| ns(&h["measured_s"])).sum();
-                    assert_eq!(measured, ns(&m["measured_s"]), "{channel}: measured hops");
-                    assert!(measured > 0, "{channel}: a real send takes time");
-                    for link in route {
-                        *crossings.entry(link.to_string()).or_default() += 1;
-                    }
+                let channel = v["channel"].as_str().unwrap();
+                let hops = v["hops"].as_array().unwrap();
+                let route: Vec<&str> = hops.iter().map(|h| h["link"].as_str().unwrap()).collect();
+                let (expected, bytes): (&[&str], i64) = match channel {
+                    "state0" => (&["act0->ctrl"], 8),
+                    "state1" => (&["act1->act0", "act0->ctrl"], 8),
+                    "torque0" => (&["ctrl->act0"], 4),
+                    "torque1" => (&["ctrl->act0", "act0->act1"], 4),
+                    other => panic!("unexpected channel {other}"),
+                };
+                assert_eq!(route, expected, "{channel}");
+                let mut previous = ns(&v["sent_s"]);
+                for h in hops {
+                    let (start, end) = (ns(&h["start_s"]), ns(&h["end_s"]));
+                    assert!(
+                        start >= previous,
+                        "{channel}: a hop before the one it follows"
+                    );
+                    // 13 bit times per byte at 20 Mbit/s: 650 ns.
+                    assert_eq!(end - start, bytes * 650, "{channel}");
+                    previous = end;
+                }
+                let emulated = ns(&v["delivered_s"]) - ns(&v["sent_s"]);
+                assert_eq!(emulated, ns(&v["emulated_s"]), "{channel}");
+                assert_eq!(
+                    emulated, predicted[channel],
+                    "{channel}: the static model's latency"
+                );
+                let host_hops: i64 = hops.iter().map(|h| ns(&h["host_s"])).sum();
+                assert!(
+                    host_hops > 0 && host_hops <= ns(&v["host_s"]),
+                    "{channel}: wall-clock hops {host_hops} within the whole {}",
+                    ns(&v["host_s"])
+                );
+                for link in route {
+                    *crossings.entry(link.to_string()).or_default() += 1;
                 }
             }
             "/net/links" => links.push(v),
             _ => {}
         }
     }
-    assert_eq!(messages, 800);
+    assert!((4 * 799..=4 * 800).contains(&messages), "{messages}");
     assert_eq!(links.len(), 4, "four link directions carry traffic");
     for link in &links {
         let name = link["link"].as_str().unwrap();
-        assert_eq!(
-            link["messages"].as_u64(),
-            crossings.get(name).copied(),
-            "{name}: every packet that crossed it was measured"
+        let (counted, logged) = (link["messages"].as_u64().unwrap(), crossings[name]);
+        // The last cycle's messages may have crossed a link and not yet been delivered.
+        assert!(
+            counted >= logged && counted - logged <= 2,
+            "{name}: {counted} crossings, {logged} logged"
         );
-        assert!(link["modeled_max_s"].as_f64() >= link["modeled_mean_s"].as_f64());
+        assert!(link["utilisation"].as_f64().unwrap() > 0.0);
     }
     assert_eq!(
         summary["links"].as_array().unwrap(),

@@ -21,7 +21,11 @@ fn the_default_run_is_figure_4_on_the_star() {
         "L2 eq. 11 as printed",
         "RMS",
         "state0",
-        "late commands",
+        "emulated (virtual time)",
+        "host wall clock",
+        "achieved 800.0 Hz",
+        "late)",
+        "cpu busy",
         "simulated seconds per wall second",
     ] {
         assert!(text.contains(needle), "missing '{needle}' in:\n{text}");
@@ -57,9 +61,70 @@ fn json_summary_has_the_documented_fields() {
             assert!(!j[key].is_null(), "joints[].{key}");
         }
     }
-    for key in ["late_commands", "overruns", "wall_s", "realtime_factor"] {
+    for key in [
+        "achieved_rate_hz",
+        "late_commands",
+        "unused_samples",
+        "overruns",
+        "wall_s",
+        "realtime_factor",
+    ] {
         assert!(doc[key].is_number(), "{key}");
     }
+    assert!(doc["deadlock"].is_null());
+    // Two clocks, never mixed: each channel's prediction, its emulated latency, and the
+    // host's own wall-clock transport time.
+    for c in doc["channels"].as_array().unwrap() {
+        for key in [
+            "predicted_s",
+            "emulated_p50_s",
+            "emulated_p99_s",
+            "emulated_max_s",
+            "host_p50_s",
+            "host_p99_s",
+            "host_max_s",
+        ] {
+            assert!(c[key].is_number(), "channels[].{key}");
+        }
+    }
+    let nodes = doc["nodes"].as_array().unwrap();
+    assert_eq!(nodes.len(), 3);
+    for n in nodes {
+        assert!(n["name"].is_string() && n["cpu_busy"].is_number() && n["blocked_s"].is_number());
+    }
+}
+
+#[test]
+fn the_deadlock_example_exits_1_naming_its_cycle_and_leaves_a_readable_log() {
+    let log = std::env::temp_dir().join(format!("xpdcs-deadlock-{}.mcap", std::process::id()));
+    let started = std::time::Instant::now();
+    let out = xpdcs(&[
+        "run",
+        "topologies/chain-seq-deadlock.toml",
+        "--json",
+        "--out",
+        log.to_str().unwrap(),
+    ]);
+    assert!(started.elapsed() < std::time::Duration::from_secs(10));
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("deadlocked at t = 0.001262 s (cycle 1)")
+            && err.contains("ctrl.control waits on state0 for near.forward(far->near)"),
+        "{err}"
+    );
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["deadlock"]["cycle"], 1);
+    assert_eq!(doc["deadlock"]["waits"].as_array().unwrap().len(), 3);
+    let report = xpdcs(&["report", log.to_str().unwrap(), "--json"]);
+    std::fs::remove_file(&log).ok();
+    assert!(
+        report.status.success(),
+        "{}",
+        String::from_utf8_lossy(&report.stderr)
+    );
+    let again: serde_json::Value = serde_json::from_slice(&report.stdout).unwrap();
+    assert_eq!(again["deadlock"], doc["deadlock"]);
 }
 
 #[test]

@@ -7,6 +7,7 @@ use clap::{Args, ValueEnum};
 use serde_json::json;
 use xpdcs_control::{Adaptation, Controller, Gains, InitialEstimate};
 use xpdcs_dynamics::Robot;
+use xpdcs_topology::time::seconds;
 use xpdcs_topology::{BoundTopology, ChannelPolicy, CycleTiming, Topology, Workload};
 
 use super::CliError;
@@ -127,6 +128,15 @@ fn us(seconds: f64) -> String {
     format!("{:.1}", seconds * 1e6)
 }
 
+/// A modeled instant in us, or "never".
+fn us_ns(ns: xpdcs_topology::Ns) -> String {
+    if ns == xpdcs_topology::NEVER {
+        "never".into()
+    } else {
+        format!("{:.3}", seconds(ns) * 1e6)
+    }
+}
+
 fn to_json(
     b: &BoundTopology,
     robot: &Robot,
@@ -165,7 +175,12 @@ fn to_json(
                 "channel": r.channel.label(), "from": name(r.from), "to": name(r.to),
                 "path": r.nodes().iter().map(|&n| name(n)).collect::<Vec<_>>(),
                 "hops": r.hops.len(), "bytes": m.bytes,
-                "sent_s": m.sent, "arrived_s": m.arrived, "latency_s": m.latency(),
+                "sent_s": m.sent(), "arrived_s": m.arrived(), "delivered_s": m.delivered(),
+                "latency_s": m.latency(),
+                "hop_timing": m.hops.iter().map(|h| json!({
+                    "link": format!("{}->{}", name(h.hop.from), name(h.hop.to)),
+                    "start_s": seconds(h.start_ns), "end_s": seconds(h.end_ns),
+                })).collect::<Vec<_>>(),
             })
         })
         .collect();
@@ -177,9 +192,10 @@ fn to_json(
         "law": law_name(law), "control_flops": work.control_flops, "adaptation_flops": work.adaptation_flops,
         "nodes": nodes, "links": links, "routes": routes,
         "timing": {
-            "compute_start_s": timing.compute_start, "compute_end_s": timing.compute_end,
-            "apply_s": timing.apply, "estimates_ready_s": timing.estimates_ready,
-            "slack_s": timing.slack(), "meets_deadline": timing.slack() >= 0.0,
+            "compute_start_s": timing.compute_start(), "compute_end_s": timing.compute_end(),
+            "apply_s": (0..timing.apply_ns.len()).map(|j| timing.apply(j)).collect::<Vec<_>>(),
+            "loop_s": seconds(timing.loop_ns), "busy_until_s": seconds(timing.busy_until_ns),
+            "slack_s": Some(timing.slack()).filter(|s| s.is_finite()), "fits": timing.fits(), "stuck": timing.stuck,
         },
     });
     serde_json::to_string_pretty(&doc).expect("a JSON value always serializes")
@@ -264,12 +280,12 @@ fn to_text(
     }
     let _ = writeln!(
         s,
-        "\nroutes and modeled latency (us from the sample at t_k)"
+        "\nroutes and predicted latency (us from the sample at t_k; latency: sent to delivered)"
     );
     let _ = writeln!(
         s,
-        "  {:<15} {:>5} {:>4}  {:<28} {:>8} {:>8} {:>8}",
-        "channel", "bytes", "hops", "path", "sent", "arrived", "latency"
+        "  {:<15} {:>5} {:>4}  {:<28} {:>8} {:>8} {:>9} {:>8}",
+        "channel", "bytes", "hops", "path", "sent", "arrived", "delivered", "latency"
     );
     for r in b.routes() {
         let m = timing
@@ -278,14 +294,15 @@ fn to_text(
         let path: Vec<&str> = r.nodes().iter().map(|&n| name(n)).collect();
         let _ = writeln!(
             s,
-            "  {:<15} {:>5} {:>4}  {:<28} {:>8} {:>8} {:>8}",
+            "  {:<15} {:>5} {:>4}  {:<28} {:>8} {:>8} {:>9} {:>8}",
             r.channel.label(),
             m.bytes,
             r.hops.len(),
             path.join(" -> "),
-            us(m.sent),
-            us(m.arrived),
-            us(m.latency())
+            us_ns(m.sent_ns),
+            us_ns(m.arrived_ns),
+            us_ns(m.delivered_ns),
+            us_ns(m.latency_ns())
         );
     }
     let _ = writeln!(s, "\none-cycle budget (us from the sample at t_k)");
@@ -293,36 +310,43 @@ fn to_text(
         s,
         "  control law on {}: {} .. {}",
         name(t.controller()),
-        us(timing.compute_start),
-        us(timing.compute_end)
+        us_ns(timing.compute_start_ns),
+        us_ns(timing.compute_end_ns)
     );
-    for (j, at) in timing.apply.iter().enumerate() {
+    for (j, at) in timing.apply_ns.iter().enumerate() {
         let _ = writeln!(
             s,
             "  torque {j} ({}) applied at {}",
             robot.joints[j].name,
-            us(*at)
+            us_ns(*at)
         );
     }
-    if let Some(ready) = timing.estimates_ready {
-        let _ = writeln!(
-            s,
-            "  new estimates held by the controller at {} (slack {})",
-            us(ready),
-            us(t.period() - ready)
-        );
-    }
+    let _ = writeln!(
+        s,
+        "  controller loops back at {}; last activity ends at {}",
+        us_ns(timing.loop_ns),
+        us_ns(timing.busy_until_ns)
+    );
     let slack = timing.slack();
-    let verdict = if slack >= 0.0 {
-        "meets the deadline"
+    let verdict = if !timing.stuck.is_empty() {
+        format!(
+            "the cycle DEADLOCKS ({}): `xpdcs run` stops and names the wait-for cycle",
+            timing.stuck.join(", ")
+        )
+    } else if timing.fits() {
+        "the cycle fits: `xpdcs run` repeats this timeline every period".to_string()
     } else {
-        "MISSES the deadline: commands land after the next sample"
+        "the cycle does NOT fit in the period: this prediction's assumption fails, and `xpdcs run` shows what happens instead (waiting, stretched cycles, skipped samples)".to_string()
+    };
+    let slack = if slack.is_finite() {
+        format!("{} us", us(slack))
+    } else {
+        "none".into()
     };
     let _ = writeln!(
         s,
-        "  slack to the {} us period: {} us, {verdict}",
+        "  slack of the last command to the {} us period: {slack}; {verdict}",
         us(t.period()),
-        us(slack)
     );
     s
 }

@@ -5,7 +5,7 @@ use std::io::{IsTerminal, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use xpdcs_runtime::run::Progress;
+use xpdcs_runtime::Progress;
 
 /// Counters of completed cycles, one per run, against the total of all runs.
 #[derive(Debug)]

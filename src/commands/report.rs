@@ -6,8 +6,10 @@ use std::path::PathBuf;
 use clap::Args;
 use serde_json::Value;
 use xpdcs_control::ErrorNorms;
-use xpdcs_runtime::Summary;
-use xpdcs_runtime::summary::{JointSummary, LatencySummary, LinkSummary, quantile};
+use xpdcs_log::schema;
+use xpdcs_runtime::{
+    ChannelSummary, JointSummary, LinkSummary, NodeSummary, RunEnd, Summary, quantile,
+};
 
 use super::CliError;
 
@@ -58,22 +60,28 @@ pub fn summarize(log: &std::path::Path) -> Result<Summary, CliError> {
     let names: Vec<String> = get("joints")?.split(',').map(str::to_string).collect();
     let mut norms = ErrorNorms::new(names.len());
     let mut error = vec![0.0; names.len()];
-    let (mut cycles, mut late, mut overruns) = (0u64, 0u64, 0u64);
+    let (mut cycles, mut late, mut applied, mut overruns) = (0u64, 0u64, 0u64, 0u64);
     let mut jitter: Vec<u64> = Vec::new();
-    let mut channels: Vec<LatencySummary> = Vec::new();
+    let mut channels: Vec<ChannelSummary> = Vec::new();
     let mut links: Vec<LinkSummary> = Vec::new();
-    let mut end: Option<Value> = None;
+    let mut nodes: Vec<NodeSummary> = Vec::new();
+    let mut end: Option<RunEnd> = None;
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
     let stream =
         mcap::MessageStream::new(&bytes).map_err(|e| bad(log, format!("unreadable MCAP: {e}")))?;
     for message in stream {
-        let message = message.map_err(|e| bad(log, format!("damaged or truncated MCAP ({e}); `mcap recover` may salvage its complete chunks")))?;
+        let message = message.map_err(|e| bad(log, format!("damaged or truncated MCAP ({e})")))?;
         let topic = message.channel.topic.as_str();
         *counts.entry(topic.to_string()).or_insert(0) += 1;
-        if !matches!(
-            topic,
-            "/tracking_error" | "/sched/cycle" | "/net/latency" | "/net/links" | "/run/end"
-        ) {
+        let wanted = [
+            schema::TRACKING_ERROR.0,
+            schema::CYCLE.0,
+            schema::LATENCY.0,
+            schema::LINKS.0,
+            schema::NODES.0,
+            schema::RUN_END.0,
+        ];
+        if !wanted.contains(&topic) {
             continue;
         }
         let v: Value = serde_json::from_slice(&message.data)
@@ -83,23 +91,23 @@ pub fn summarize(log: &std::path::Path) -> Result<Summary, CliError> {
                 .ok_or_else(|| bad(log, format!("{topic}: field '{k}' missing")))
         };
         match topic {
-            "/tracking_error" => {
+            t if t == schema::TRACKING_ERROR.0 => {
                 for (j, name) in names.iter().enumerate() {
                     error[j] = number(&v, name)?;
                 }
                 norms.add(&error, 1.0 / rate_hz);
                 cycles += 1;
             }
-            "/sched/cycle" => {
+            t if t == schema::CYCLE.0 => {
                 late += number(&v, "late_commands")? as u64;
+                applied += number(&v, "commands_applied")? as u64;
                 overruns += u64::from(v["overrun"].as_bool() == Some(true));
                 jitter.push((number(&v, "release_jitter_s")? * 1e9).round().max(0.0) as u64);
             }
-            "/net/latency" => channels
-                .push(serde_json::from_value(v).map_err(|e| bad(log, format!("{topic}: {e}")))?),
-            "/net/links" => links
-                .push(serde_json::from_value(v).map_err(|e| bad(log, format!("{topic}: {e}")))?),
-            _ => end = Some(v),
+            t if t == schema::LATENCY.0 => channels.push(record(log, topic, v)?),
+            t if t == schema::LINKS.0 => links.push(record(log, topic, v)?),
+            t if t == schema::NODES.0 => nodes.push(record(log, topic, v)?),
+            _ => end = Some(record(log, topic, v)?),
         }
     }
     if cycles == 0 {
@@ -109,19 +117,24 @@ pub fn summarize(log: &std::path::Path) -> Result<Summary, CliError> {
         ));
     }
     let end = end.ok_or_else(|| bad(log, "no /run/end record: the run did not complete (its cycles are still readable with any MCAP viewer)"))?;
+    if end.apply_s.len() != names.len() {
+        return Err(bad(log, "/run/end: one delay per joint expected"));
+    }
     let pacing = get("pacing")?;
     jitter.sort_unstable();
     let realtime = pacing == "realtime";
     let jitter_at = |p: f64| realtime.then(|| quantile(&jitter, p) as f64 * 1e-9);
+    let duration_s = cycles as f64 / rate_hz;
     Ok(Summary {
         topology: get("topology")?,
         robot: get("robot")?,
         law: get("law")?,
         isolation: get("isolation")?,
         pacing,
-        duration_s: cycles as f64 / rate_hz,
+        duration_s,
         cycles,
         rate_hz,
+        achieved_rate_hz: end.achieved_rate_hz,
         joints: names
             .iter()
             .enumerate()
@@ -130,32 +143,47 @@ pub fn summarize(log: &std::path::Path) -> Result<Summary, CliError> {
                 l2_paper: norms.l2_paper(j),
                 rms: norms.rms(j),
                 max_abs: norms.max_abs(j),
+                predicted_apply_s: end.apply_s[j][0],
+                apply_delay_p50_s: end.apply_s[j][1],
+                apply_delay_max_s: end.apply_s[j][2],
             })
             .collect(),
         channels,
         links,
+        nodes,
+        commands_applied: applied,
         late_commands: late,
+        unused_samples: end.unused_samples,
+        skipped_samples: end.skipped_samples,
         overruns,
         jitter_p50_s: jitter_at(0.5),
         jitter_p99_s: jitter_at(0.99),
         jitter_max_s: realtime.then(|| jitter.last().copied().unwrap_or(0) as f64 * 1e-9),
-        slack_s: end["slack_s"].as_f64().unwrap_or(0.0),
-        wall_s: end["wall_s"].as_f64().unwrap_or(0.0),
-        realtime_factor: end["realtime_factor"].as_f64().unwrap_or(0.0),
-        trajectory_fnv1a: end["trajectory_fnv1a"]
-            .as_str()
-            .unwrap_or_default()
-            .to_string(),
+        slack_s: end.slack_s,
+        predicted_fits: end.predicted_fits,
+        deadlock: end.deadlock,
+        wall_s: end.wall_s,
+        realtime_factor: end.realtime_factor,
+        trajectory_fnv1a: end.trajectory_fnv1a,
         log_file: Some(log.display().to_string()),
         log_messages: Some(counts),
     })
 }
 
+/// An end-of-run record as the summary type it was written from.
+fn record<T: serde::de::DeserializeOwned>(
+    log: &std::path::Path,
+    topic: &str,
+    v: Value,
+) -> Result<T, CliError> {
+    serde_json::from_value(v).map_err(|e| bad(log, format!("{topic}: {e}")))
+}
+
 /// The run's metadata record.
 fn metadata(log: &std::path::Path, bytes: &[u8]) -> Result<BTreeMap<String, String>, CliError> {
     let summary = mcap::Summary::read(bytes)
-        .map_err(|e| bad(log, format!("unreadable MCAP summary ({e}); `mcap recover` rebuilds a killed run's file")))?
-        .ok_or_else(|| bad(log, "the file was not finished (no summary); `mcap recover` rebuilds it from its complete chunks"))?;
+        .map_err(|e| bad(log, format!("the file was not finished or is damaged ({e}): a run killed before it could close its log leaves its complete chunks readable by a streaming MCAP reader")))?
+        .ok_or_else(|| bad(log, "the file was not finished (no summary section): the run was killed before it could close its log; its complete chunks are still readable by a streaming MCAP reader"))?;
     for index in &summary.metadata_indexes {
         if index.name == "xpdcs.run" {
             let record = mcap::read::metadata(bytes, index)

@@ -4,8 +4,7 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
 use xpdcs_runtime::config::LawName;
-use xpdcs_runtime::run::Progress;
-use xpdcs_runtime::{Experiment, IsolationMode, Pacing, RunOptions};
+use xpdcs_runtime::{Experiment, IsolationMode, Pacing, Progress, RunError, RunOptions};
 use xpdcs_topology::{BoundTopology, Topology};
 
 use super::CliError;
@@ -144,22 +143,23 @@ pub fn node(args: &NodeArgs) -> Result<(), CliError> {
     })?;
     let duration = args.duration.unwrap_or(experiment.duration_s);
     let plan =
-        xpdcs_runtime::plan::Plan::new(bound, &xpdcs_runtime::run::workload(&experiment), duration)
-            .with_logging(args.logging);
+        xpdcs_runtime::plan(bound, &experiment, duration, args.logging).map_err(run_error)?;
     let isolation = xpdcs_runtime::Isolation {
         prefix: args.prefix.clone(),
         root: args.root.clone(),
         wake: true,
     };
-    xpdcs_runtime::serve_node::<iceoryx2::prelude::ipc::Service>(
-        &isolation,
-        &plan,
-        id,
-        &experiment,
-        true,
-    )
-    .map(|_| ())
-    .map_err(|e| CliError::Run(format!("transputer '{}': {e}", args.node)))
+    xpdcs_runtime::serve_node(&isolation, plan, id, &experiment)
+        .map_err(|e| CliError::Run(format!("transputer '{}': {e}", args.node)))
+}
+
+/// A run's error as the CLI reports it: the user's input (exit 2) or the run (exit 1).
+pub fn run_error(e: RunError) -> CliError {
+    if e.is_input() {
+        CliError::Input(e.to_string())
+    } else {
+        CliError::Run(e.to_string())
+    }
 }
 
 /// The experiment and its topology bound to the robot: what `run` and every `node` of a
@@ -252,7 +252,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     } else {
         super::progress::with_bar(bar, || xpdcs_runtime::run(bound, &experiment, options))
     }
-    .map_err(|e| CliError::Run(e.to_string()))?;
+    .map_err(run_error)?;
     if args.json {
         println!(
             "{}",
@@ -261,5 +261,9 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     } else {
         print!("{}", outcome.summary.to_text());
     }
-    Ok(())
+    // A deadlock is the run's result, and a failure of the network: exit 1.
+    match &outcome.summary.deadlock {
+        Some(d) => Err(CliError::Run(d.describe())),
+        None => Ok(()),
+    }
 }

@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use xpdcs_log::{ChannelTiming, CycleRecord, LogHeader, Logger};
+use xpdcs_log::{LogHeader, Logger, MessageRecord};
 
 fn header() -> LogHeader {
     LogHeader {
@@ -12,12 +12,8 @@ fn header() -> LogHeader {
         attachments: vec![("note.txt".into(), "text/plain".into(), b"hello".to_vec())],
         robot_description: "<robot name=\"test\"/>".into(),
         kinematics: None,
-        estimates: None,
-        channels: vec![ChannelTiming {
-            label: "state0".into(),
-            modeled_s: 1e-5,
-            hops: vec![("act0->ctrl".into(), 1e-5)],
-        }],
+        estimates: Some((3, "three numbers".into())),
+        channels: vec![("state0".into(), vec!["act0->ctrl".into()])],
         rate_hz: 800.0,
     }
 }
@@ -35,22 +31,34 @@ fn cycles(path: &Path) -> usize {
 }
 
 #[test]
-fn a_normal_end_counts_every_message() {
+fn a_normal_end_counts_every_message_and_records_are_recycled() {
     let path = std::env::temp_dir().join(format!("xpdcs-log-normal-{}.mcap", std::process::id()));
     let logger = Logger::create(&path, header()).unwrap();
-    for k in 0..2000 {
+    // More records than the pool holds: they come back to be filled again.
+    for k in 0..10_000 {
         logger
-            .record(&CycleRecord {
-                cycle: k,
-                t_ns: k * 1_250_000,
-                ..CycleRecord::default()
+            .tick(|r| {
+                r.cycle = k;
+                r.t_ns = k * 1_250_000;
             })
+            .unwrap();
+        logger
+            .message(&MessageRecord {
+                seq: k,
+                hops: 1,
+                ..MessageRecord::default()
+            })
+            .unwrap();
+        logger
+            .estimates(k * 1_250_000, k, &[1.0, 2.0, 3.0])
             .unwrap();
     }
     let counts = logger.finish().unwrap();
-    assert_eq!(counts["/joint_states"], 2000);
-    assert_eq!(counts["/tracking_error"], 2000);
-    assert_eq!(cycles(&path), 2000);
+    assert_eq!(counts["/joint_states"], 10_000);
+    assert_eq!(counts["/tracking_error"], 10_000);
+    assert_eq!(counts["/net/messages"], 10_000);
+    assert_eq!(counts["/anlct/params"], 10_000);
+    assert_eq!(cycles(&path), 10_000);
     std::fs::remove_file(&path).ok();
 }
 
@@ -62,10 +70,9 @@ fn a_panic_still_finishes_the_file() {
         let logger = Logger::create(&p, header()).unwrap();
         for k in 0..1000 {
             logger
-                .record(&CycleRecord {
-                    cycle: k,
-                    t_ns: k * 1_250_000,
-                    ..CycleRecord::default()
+                .tick(|r| {
+                    r.cycle = k;
+                    r.t_ns = k * 1_250_000;
                 })
                 .unwrap();
         }

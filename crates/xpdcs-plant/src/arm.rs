@@ -1,5 +1,5 @@
 //! The rigid arm, integrated either by rapier (a reduced-coordinate multibody) or by RK4 on
-//! the dynamics crate (the accuracy oracle). Both take joint torques held over one substep.
+//! the dynamics crate (the accuracy oracle). Both take joint torques held over one step.
 
 use rapier3d_f64::math::{Matrix, Pose, Rotation, Vector};
 use rapier3d_f64::prelude::{
@@ -93,8 +93,8 @@ impl RapierArm {
             Vector::ZERO
         };
         world.integration_parameters.dt = substep;
-        // One solver pass per step: the plant's own substeps set the resolution, so torques
-        // can change at any substep boundary.
+        // One solver pass per step: the plant's own steps set the resolution, so torques
+        // can change at any step boundary.
         world.integration_parameters.num_solver_iterations = 1;
         let base = world.insert_body(RigidBodyBuilder::fixed());
         let mut parent = base;
@@ -179,7 +179,8 @@ impl RapierArm {
         }
     }
 
-    pub fn step(&mut self, tau: &[f64]) {
+    pub fn step(&mut self, tau: &[f64], h: f64) {
+        self.world.integration_parameters.dt = h;
         for b in &self.bodies {
             let body = &mut self.world.bodies[*b];
             body.reset_torques(false);
@@ -235,7 +236,6 @@ impl RapierArm {
 pub struct AnalyticArm {
     robot: Robot,
     gravity: Gravity,
-    substep: f64,
     ws: Workspace,
     m: DMatrix<f64>,
     q: Vec<f64>,
@@ -250,13 +250,12 @@ pub struct AnalyticArm {
 }
 
 impl AnalyticArm {
-    pub fn new(robot: &Robot, gravity: bool, substep: f64) -> Self {
+    pub fn new(robot: &Robot, gravity: bool) -> Self {
         let n = robot.dof();
         let v = || vec![0.0; n];
         AnalyticArm {
             robot: robot.clone(),
             gravity: if gravity { Gravity::On } else { Gravity::Off },
-            substep,
             ws: robot.workspace(),
             m: DMatrix::zeros(n, n),
             q: v(),
@@ -301,8 +300,7 @@ impl AnalyticArm {
         self.k_v[stage].copy_from_slice(&self.stage_qd);
     }
 
-    pub fn step(&mut self, tau: &[f64]) {
-        let h = self.substep;
+    pub fn step(&mut self, tau: &[f64], h: f64) {
         let n = self.q.len();
         for (stage, weight) in [(0, 0.0), (1, 0.5), (2, 0.5), (3, 1.0)] {
             for i in 0..n {
@@ -375,9 +373,7 @@ impl Arm {
     pub fn new(model: ArmModel, robot: &Robot, gravity: bool, substep: f64) -> Self {
         match model {
             ArmModel::Rapier => Arm::Rapier(Box::new(RapierArm::new(robot, gravity, substep))),
-            ArmModel::Analytic => {
-                Arm::Analytic(Box::new(AnalyticArm::new(robot, gravity, substep)))
-            }
+            ArmModel::Analytic => Arm::Analytic(Box::new(AnalyticArm::new(robot, gravity))),
         }
     }
 
@@ -395,10 +391,11 @@ impl Arm {
         }
     }
 
-    pub fn step(&mut self, tau: &[f64]) {
+    /// Advance by `h` seconds with the joint torques `tau` held.
+    pub fn step(&mut self, tau: &[f64], h: f64) {
         match self {
-            Arm::Rapier(a) => a.step(tau),
-            Arm::Analytic(a) => a.step(tau),
+            Arm::Rapier(a) => a.step(tau, h),
+            Arm::Analytic(a) => a.step(tau, h),
         }
     }
 

@@ -203,7 +203,8 @@ pub struct SensorParams {
     /// Cut-off of the first-order filter on the finite-difference velocity (0: report the
     /// true velocity).
     pub velocity_cutoff_hz: f64,
-    /// Age of a sample when the actuator reads it, s (rounded to substeps).
+    /// Age of a sample when the actuator reads it, s: the state latched exactly this long
+    /// before the sampling instant.
     pub delay_s: f64,
 }
 

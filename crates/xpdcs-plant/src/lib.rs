@@ -1,19 +1,23 @@
-//! The physical arm of the emulator: a rigid-body model stepped between control events, with
-//! drive and sensor models per joint. Actuator actors read its sensors and drive its motors.
+//! The physical arm of the emulator: a rigid-body model integrated from event to event in
+//! virtual time, with drive and sensor models per joint. Actuator actors read its sensors and
+//! drive its motors.
 //!
-//! Time is counted in substeps of `period / substeps`, so every instant is an exact integer
-//! and a run is reproducible bit for bit. A torque command takes effect at the substep
-//! boundary nearest its arrival time (the runtime's timing model says when that is) and is
-//! held until the next command (zero-order hold).
+//! Time is integer nanoseconds ([`xpdcs_time`]), so every instant is exact and a run is
+//! reproducible bit for bit. A torque command takes effect exactly at its instant: the
+//! integration step is split there, and the command is held until the next one (zero-order
+//! hold). Between events the arm is integrated in equal steps no longer than
+//! `period / substeps`, so the substeps set the integration accuracy and nothing else. A
+//! delayed sensor reads the state latched exactly `delay_s` before its sample.
 //!
 //! ```
 //! use xpdcs_plant::{Plant, PlantSettings};
 //! # let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/robots/gmf_a500.urdf");
 //! let robot = xpdcs_dynamics::Robot::from_urdf_file(urdf).unwrap();
 //! let mut plant = Plant::new(&robot, &PlantSettings::ideal(robot.dof()), 800.0).unwrap();
-//! plant.command(0, 5.0, 0.0); // 5 N m on the shoulder from t = 0
+//! plant.command(0, 5.0); // 5 N m on the shoulder from now (t = 0)
+//! plant.command_at(1, -2.0, 93_000); // -2 N m on the elbow from 93 us
 //! plant.advance_period();
-//! assert!(plant.true_velocity()[0] > 0.0);
+//! assert!(plant.true_velocity()[0] > 0.0 && plant.true_velocity()[1] < 0.0);
 //! ```
 
 mod arm;
@@ -22,12 +26,15 @@ mod drive;
 pub use arm::{AnalyticArm, Arm, ArmModel, RapierArm};
 pub use drive::{Drive, DriveParams, Sensor, SensorParams};
 
+use std::collections::VecDeque;
+
 use xpdcs_dynamics::Robot;
 use xpdcs_dynamics::nalgebra::Vector3;
+use xpdcs_time::{Clock, Ns, ns, seconds};
 
-/// Substeps per control period unless configured: at 800 Hz, 4 substeps keep rapier's
-/// tracking error within 2e-4 rad of the RK4 oracle's under NLCT, and resolve the stiffest
-/// shipped gear (the Fanuc preset) with margin.
+/// Substeps per control period unless configured: the longest integration step is
+/// `period / substeps`. At 800 Hz, 4 keep rapier's tracking error within 2e-4 rad of the RK4
+/// oracle's under NLCT, and resolve the stiffest shipped gear (the Fanuc preset) with margin.
 pub const DEFAULT_SUBSTEPS: usize = 4;
 
 /// A mass picked up by the tool during the run (the paper's gripper that "instantly
@@ -79,11 +86,21 @@ impl std::fmt::Display for PlantError {
 
 impl std::error::Error for PlantError {}
 
+/// A command waiting for its instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Pending {
-    substep: u64,
+    at: Ns,
     joint: usize,
     torque: f64,
+}
+
+/// A delayed sensor's latched states: (tick, q, qd), oldest first.
+#[derive(Debug, Clone)]
+struct Latch {
+    delay: Ns,
+    /// The next tick whose state is still to be latched, at t_k - delay.
+    next_tick: u64,
+    states: VecDeque<(u64, f64, f64)>,
 }
 
 /// The arm with its drives and sensors, and the plant's clock.
@@ -91,10 +108,10 @@ struct Pending {
 pub struct Plant {
     robot: Robot,
     arm: Arm,
-    h: f64,
-    period: f64,
-    substeps_per_period: u64,
-    substep: u64,
+    clock: Clock,
+    /// The longest integration step, ns (a fraction: the period need not divide).
+    max_step_ns: f64,
+    now: Ns,
     drives: Vec<Drive>,
     sensors: Vec<Sensor>,
     commanded: Vec<f64>,
@@ -102,12 +119,9 @@ pub struct Plant {
     pending: Vec<Pending>,
     q: Vec<f64>,
     qd: Vec<f64>,
-    /// Past true states for delayed sensors: ring of `history_len` substeps, n values each.
-    history_q: Vec<f64>,
-    history_qd: Vec<f64>,
-    history_len: usize,
-    delay_substeps: Vec<usize>,
+    latches: Vec<Option<Latch>>,
     payload: Option<Payload>,
+    steps: u64,
 }
 
 impl Plant {
@@ -120,28 +134,35 @@ impl Plant {
                 settings.sensors.len()
             )));
         }
-        if settings.substeps == 0 || rate_hz.is_nan() || rate_hz <= 0.0 {
+        if settings.substeps == 0 || !rate_hz.is_finite() || rate_hz <= 0.0 {
             return Err(PlantError("substeps and the rate must be positive".into()));
         }
+        let clock = Clock::new(rate_hz);
         let period = 1.0 / rate_hz;
         let h = period / settings.substeps as f64;
         for (joint, d) in robot.joints.iter().zip(&settings.drives) {
             d.check(h)
                 .map_err(|e| PlantError(format!("drive of joint '{}': {e}", joint.name)))?;
         }
-        let delay_substeps: Vec<usize> = settings
+        let latches = settings
             .sensors
             .iter()
-            .map(|s| (s.delay_s / h).round().max(0.0) as usize)
+            .map(|s| {
+                let delay = ns(s.delay_s);
+                (delay > 0).then(|| Latch {
+                    delay,
+                    next_tick: 0,
+                    // Latched states wait at most delay / period + 1 ticks.
+                    states: VecDeque::with_capacity((s.delay_s / period).ceil() as usize + 2),
+                })
+            })
             .collect();
-        let history_len = delay_substeps.iter().copied().max().unwrap_or(0) + 1;
         let mut plant = Plant {
             arm: Arm::new(settings.model, robot, settings.gravity, h),
             robot: robot.clone(),
-            h,
-            period,
-            substeps_per_period: settings.substeps as u64,
-            substep: 0,
+            clock,
+            max_step_ns: clock.period_ns() / settings.substeps as f64,
+            now: 0,
             drives: settings
                 .drives
                 .iter()
@@ -153,11 +174,9 @@ impl Plant {
             pending: Vec::with_capacity(8 * n),
             q: vec![0.0; n],
             qd: vec![0.0; n],
-            history_q: vec![0.0; history_len * n],
-            history_qd: vec![0.0; history_len * n],
-            history_len,
-            delay_substeps,
+            latches,
             payload: settings.payload,
+            steps: 0,
         };
         plant.set_state(&vec![0.0; n], &vec![0.0; n]);
         Ok(plant)
@@ -178,86 +197,129 @@ impl Plant {
         for (i, d) in self.drives.iter_mut().enumerate() {
             *d = Drive::new(d.params, q[i], qd[i]);
         }
-        for slot in 0..self.history_len {
-            self.record(slot);
-        }
-    }
-
-    fn record(&mut self, slot: usize) {
-        let n = self.q.len();
-        self.history_q[slot * n..(slot + 1) * n].copy_from_slice(&self.q);
-        self.history_qd[slot * n..(slot + 1) * n].copy_from_slice(&self.qd);
     }
 
     /// The plant's clock, s.
     pub fn time(&self) -> f64 {
-        self.substep as f64 * self.h
+        seconds(self.now)
     }
 
-    pub fn substep_duration(&self) -> f64 {
-        self.h
+    /// The plant's clock, ns.
+    pub fn time_ns(&self) -> Ns {
+        self.now
     }
 
-    /// Command `torque` on `joint` from virtual time `at` on: from the first substep boundary
-    /// at or after `at`, so a command never acts before it arrives (a time already past
-    /// applies at the next substep).
-    pub fn command(&mut self, joint: usize, torque: f64, at: f64) {
-        // The tolerance keeps a time that is a boundary up to rounding on that boundary.
-        let boundary = (at / self.h - 1e-9).ceil().max(0.0) as u64;
-        let substep = boundary.max(self.substep);
-        // Keep the queue ordered by substep, then by arrival: a stable insertion.
-        let index = self.pending.partition_point(|p| p.substep <= substep);
-        self.pending.insert(
-            index,
-            Pending {
-                substep,
-                joint,
-                torque,
-            },
-        );
+    /// Integration steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.steps
     }
 
-    /// Advance to the next control instant.
-    pub fn advance_period(&mut self) {
-        let end = (self.substep / self.substeps_per_period + 1) * self.substeps_per_period;
-        while self.substep < end {
-            self.advance_substep();
+    /// Command `torque` on `joint` from now on.
+    pub fn command(&mut self, joint: usize, torque: f64) {
+        self.commanded[joint] = torque;
+    }
+
+    /// Command `torque` on `joint` from the instant `at` on (now, if `at` has passed).
+    pub fn command_at(&mut self, joint: usize, torque: f64, at: Ns) {
+        // Ordered by instant, then by when it was given: a stable insertion.
+        let index = self.pending.partition_point(|p| p.at <= at);
+        self.pending.insert(index, Pending { at, joint, torque });
+    }
+
+    /// When joint `joint`'s sensor latches the state of tick `k`: `delay` before it.
+    fn latch_at(&self, latch: &Latch) -> Ns {
+        self.clock
+            .tick_ns(latch.next_tick)
+            .saturating_sub(latch.delay)
+    }
+
+    /// The next instant something happens before `end`: a command or a latch.
+    fn next_break(&self, end: Ns) -> Ns {
+        let mut at = end;
+        if let Some(p) = self.pending.first() {
+            at = at.min(p.at);
         }
+        for latch in self.latches.iter().flatten() {
+            at = at.min(self.latch_at(latch));
+        }
+        at
     }
 
-    fn advance_substep(&mut self) {
-        let due = self.pending.partition_point(|p| p.substep <= self.substep);
+    /// Apply the commands and take the latches that are due now.
+    fn due(&mut self) {
+        let due = self.pending.partition_point(|p| p.at <= self.now);
         for p in self.pending.drain(..due) {
             self.commanded[p.joint] = p.torque;
         }
-        if let Some(payload) = self.payload
-            && self.time() >= payload.attach_s
-        {
-            self.arm
-                .attach_payload(payload.mass_kg, &payload.position, &self.robot);
-            self.payload = None;
+        for j in 0..self.latches.len() {
+            while let Some(latch) = &self.latches[j]
+                && self.latch_at(latch) <= self.now
+            {
+                let (q, qd) = (self.q[j], self.qd[j]);
+                let latch = self.latches[j].as_mut().expect("checked above");
+                latch.states.push_back((latch.next_tick, q, qd));
+                latch.next_tick += 1;
+            }
         }
-        for (j, drive) in self.drives.iter_mut().enumerate() {
-            self.link_torque[j] = drive.step(self.commanded[j], self.q[j], self.qd[j], self.h);
+    }
+
+    /// Integrate to the instant `end` (ns), stopping at every command and latch on the way.
+    pub fn advance_to(&mut self, end: Ns) {
+        self.due();
+        while self.now < end {
+            let next = self.next_break(end);
+            self.integrate(next);
+            self.due();
         }
-        self.arm.step(&self.link_torque);
-        self.arm.state(&mut self.q, &mut self.qd);
-        self.substep += 1;
-        let slot = (self.substep % self.history_len as u64) as usize;
-        self.record(slot);
+    }
+
+    /// Advance to the next sampling instant.
+    pub fn advance_period(&mut self) {
+        let next = self.clock.tick_ns(self.clock.tick_of(self.now) + 1);
+        self.advance_to(next);
+    }
+
+    /// From now to `end` in equal steps no longer than the maximum step.
+    fn integrate(&mut self, end: Ns) {
+        let span = (end - self.now) as f64;
+        // The tolerance keeps a span of exactly k steps at k.
+        let steps = ((span / self.max_step_ns) - 1e-9).ceil().max(1.0) as u64;
+        let h = span / steps as f64 * 1e-9;
+        let start = seconds(self.now);
+        for i in 0..steps {
+            if let Some(payload) = self.payload
+                && start + i as f64 * h >= payload.attach_s
+            {
+                self.arm
+                    .attach_payload(payload.mass_kg, &payload.position, &self.robot);
+                self.payload = None;
+            }
+            for (j, drive) in self.drives.iter_mut().enumerate() {
+                self.link_torque[j] = drive.step(self.commanded[j], self.q[j], self.qd[j], h);
+            }
+            self.arm.step(&self.link_torque, h);
+            self.arm.state(&mut self.q, &mut self.qd);
+        }
+        self.steps += steps;
+        self.now = end;
     }
 
     /// What joint `joint`'s actuator measures now: encoder position and estimated velocity,
-    /// from the true state `delay` ago.
+    /// of the true state now, or of the state latched `delay` before this sampling instant.
     pub fn sample(&mut self, joint: usize) -> (f64, f64) {
-        let n = self.q.len();
-        let age = self.delay_substeps[joint].min(self.substep as usize);
-        let slot = ((self.substep - age as u64) % self.history_len as u64) as usize;
-        let (q, qd) = (
-            self.history_q[slot * n + joint],
-            self.history_qd[slot * n + joint],
-        );
-        self.sensors[joint].measure(q, qd, self.period)
+        self.due();
+        let (q, qd) = match &mut self.latches[joint] {
+            None => (self.q[joint], self.qd[joint]),
+            Some(latch) => {
+                let tick = self.clock.tick_of(self.now);
+                while latch.states.len() > 1 && latch.states[0].0 < tick {
+                    latch.states.pop_front();
+                }
+                let &(_, q, qd) = latch.states.front().expect("a latch precedes its sample");
+                (q, qd)
+            }
+        };
+        self.sensors[joint].measure(q, qd, 1.0 / self.clock.rate_hz)
     }
 
     pub fn true_position(&self) -> &[f64] {
@@ -273,7 +335,7 @@ impl Plant {
         &self.commanded
     }
 
-    /// The torque each drive put on its link over the last substep.
+    /// The torque each drive put on its link over the last step.
     pub fn applied_torque(&self) -> &[f64] {
         &self.link_torque
     }

@@ -1,4 +1,4 @@
-//! A control period of the plant (commands, substeps, samples) allocates nothing of its
+//! A control period of the plant (commands, steps, samples) allocates nothing of its
 //! own. rapier 0.36's `step` rebuilds its modified-body list from empty every step (8 small
 //! allocations per substep for the 2-DoF arm): that is upstream bookkeeping, bounded here so
 //! that any allocation of ours still fails the test; the RK4 plant allocates nothing at all.
@@ -30,21 +30,22 @@ fn plant_periods_do_not_allocate() {
         };
         let mut plant = Plant::new(&scara, &s, 800.0).unwrap();
         // Warm up: rapier sizes its internal buffers on the first steps.
-        for k in 0..10 {
-            plant.command(0, 1.0, k as f64 / 800.0);
+        for _ in 0..10 {
+            plant.command(0, 1.0);
             plant.advance_period();
         }
         let before = allocations();
-        for k in 10..810 {
-            let t = k as f64 / 800.0;
+        let steps_before = plant.steps();
+        for k in 10..810u64 {
+            let t = k * 1_250_000;
             let _ = plant.sample(0);
             let _ = plant.sample(1);
-            plant.command(0, 3.0, t + 1e-4);
-            plant.command(1, -2.0, t + 2e-4);
+            plant.command_at(0, 3.0, t + 100_000);
+            plant.command_at(1, -2.0, t + 200_000);
             plant.advance_period();
         }
         let allocated = allocations() - before;
-        let substeps = 800 * s.substeps;
+        let substeps = (plant.steps() - steps_before) as usize;
         let rapier_bookkeeping = if model == ArmModel::Rapier {
             4 * (scara.dof() + 2) * substeps
         } else {

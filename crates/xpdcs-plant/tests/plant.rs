@@ -326,37 +326,78 @@ fn a_payload_compromises_nlct() {
 }
 
 #[test]
-fn commands_take_effect_at_their_substep() {
+fn commands_take_effect_exactly_at_their_instant() {
     let scara = robot("gmf_a500.urdf");
-    let mut plant = Plant::new(
-        &scara,
-        &PlantSettings {
-            model: ArmModel::Analytic,
-            ..PlantSettings::ideal(2)
-        },
-        RATE_HZ,
-    )
-    .unwrap();
-    let h = plant.substep_duration();
-    // A command arriving 1.6 substeps into the period acts from substep 2, never before it
-    // arrives: for two substeps the joint is at rest.
-    plant.command(0, 50.0, 1.6 * h);
+    let analytic = || {
+        Plant::new(
+            &scara,
+            &PlantSettings {
+                model: ArmModel::Analytic,
+                ..PlantSettings::ideal(2)
+            },
+            RATE_HZ,
+        )
+        .unwrap()
+    };
+    // A command arriving 0.4 periods in acts from then on, not from a step boundary: the
+    // joint is at rest until it arrives, and the step that contains it is split there.
+    let mut plant = analytic();
+    plant.command_at(0, 50.0, 500_000);
     plant.advance_period();
     assert_eq!(plant.commanded_torque()[0], 50.0);
-    let mut reference = Plant::new(
-        &scara,
-        &PlantSettings {
-            model: ArmModel::Analytic,
-            ..PlantSettings::ideal(2)
-        },
-        RATE_HZ,
-    )
-    .unwrap();
-    reference.command(0, 50.0, 0.0);
+    let mut reference = analytic();
+    reference.command(0, 50.0);
     reference.advance_period();
     let (late, early) = (plant.true_velocity()[0], reference.true_velocity()[0]);
-    // Velocity grows linearly from rest: 2 of 4 substeps of torque give half the velocity.
-    assert!((late / early - 0.5).abs() < 1e-3, "{late} vs {early}");
+    // Velocity grows linearly from rest: 0.6 of the period under torque gives 0.6 of it.
+    assert!((late / early - 0.6).abs() < 1e-3, "{late} vs {early}");
+    // Any difference in the instant, down to one nanosecond, changes the trajectory.
+    let mut shifted = analytic();
+    shifted.command_at(0, 50.0, 500_001);
+    shifted.advance_period();
+    assert!(shifted.true_position()[0] < plant.true_position()[0]);
+    // Between events the steps are at most period / substeps: 4 for an idle period, 6 when
+    // two commands split it.
+    let mut idle = analytic();
+    idle.advance_period();
+    assert_eq!(idle.steps(), 4);
+    let mut split = analytic();
+    split.command_at(0, 1.0, 93_000);
+    split.command_at(1, 1.0, 94_500);
+    split.advance_period();
+    assert_eq!(split.steps(), 6);
+}
+
+#[test]
+fn a_delayed_sensor_reads_the_state_exactly_its_delay_before() {
+    let scara = robot("gmf_a500.urdf");
+    let sensor = |delay_s| SensorParams {
+        delay_s,
+        ..SensorParams::IDEAL
+    };
+    let make = |delay_s| {
+        let s = PlantSettings {
+            model: ArmModel::Analytic,
+            sensors: vec![sensor(delay_s); 2],
+            ..PlantSettings::ideal(2)
+        };
+        let mut p = Plant::new(&scara, &s, RATE_HZ).unwrap();
+        p.command(0, 40.0);
+        p
+    };
+    // The undelayed plant's true position 0.3 ms before the second sample (integrated over
+    // the same steps: the delayed plant also stops at its latches and samples)...
+    let mut truth = make(0.0);
+    for t in [950_000, 1_250_000, 2_200_000] {
+        truth.advance_to(t);
+    }
+    let expected = truth.true_position()[0];
+    // ...is what a sensor delayed by 0.3 ms reports at that sample.
+    let mut delayed = make(0.3e-3);
+    delayed.advance_to(1_250_000);
+    let _ = delayed.sample(0);
+    delayed.advance_to(2_500_000);
+    assert_eq!(delayed.sample(0).0, expected);
 }
 
 #[test]
@@ -386,7 +427,7 @@ fn gravity_follows_the_config() {
     let mut g = vec![0.0; 6];
     puma.gravity_torques(&mut ws, &[0.0; 6], &mut g);
     for (j, gj) in g.iter().enumerate() {
-        plant.command(j, *gj, 0.0);
+        plant.command(j, *gj);
     }
     for _ in 0..800 {
         plant.advance_period();

@@ -1,41 +1,43 @@
-//! The actor runtime: every transputer of a topology is an actor, and actors meet only
-//! through iceoryx2 publish-subscribe services laid out by the topology, one per link
-//! direction, with messages forwarded hop by hop along the routes.
+//! The emulator: every transputer of a topology is a logical process of a discrete-event
+//! emulation in virtual time, and an actor that meets the others only through iceoryx2
+//! publish-subscribe services laid out by the topology, one per link direction.
 //!
-//! The plant (the arm) is the clock of a lockstep: it samples every joint at t_k, waits for
-//! every joint's command of that cycle, schedules each at the time the topology's timing
-//! model says it lands, and advances. Results therefore come from the model alone and are
-//! bit-identical across isolation modes and repeated runs; the wall clock is only measured
-//! (message latency, and with realtime pacing release jitter and overruns).
+//! Each transputer emulates its T800: its role's occam-like processes on a CPU with two
+//! priority levels, its link engines (a message of n bytes occupies a link direction for
+//! n x 13 bit times), and the channel semantics of the topology's protocol (`sync`
+//! rendezvous, `buffered` with a depth, `latest` overwriting). The arm is a logical process
+//! too, integrated from event to event and applying each command exactly when it lands.
+//! Nothing about the network's timing is computed ahead of the run: queues, blocked
+//! senders, stretched cycles, skipped samples and deadlocks come out of the emulation.
+//!
+//! The engine (`engine`) decides which logical process may advance how far: one global
+//! event queue inline, conservative synchronisation across threads and processes; both give
+//! the same result to the bit. ARCHITECTURE.md explains it.
 
-pub mod actors;
 pub mod config;
-pub mod log;
-pub mod messages;
-pub mod plan;
-pub mod run;
-pub mod summary;
-pub mod transport;
+mod engine;
+mod error;
+mod log;
+mod node;
+mod options;
+mod packet;
+mod plan;
+mod plant;
+mod roles;
+mod run;
+mod stats;
+mod summary;
+mod transport;
+mod wire;
 
 pub use config::Experiment;
-pub use run::{IsolationMode, Launcher, Pacing, RunOptions, RunOutcome, run, serve_node};
-pub use summary::Summary;
+pub use error::{ErrorKind, RunError};
+pub use options::{IsolationMode, Launcher, Pacing, Progress, RunOptions};
+pub use plan::Plan;
+pub use plant::PlantRecord;
+pub use run::{RunOutcome, plan, run, serve_node, workload};
+pub use stats::quantile;
+pub use summary::{
+    ChannelSummary, Deadlock, JointSummary, LinkSummary, NodeSummary, RunEnd, Summary, Wait,
+};
 pub use transport::Isolation;
-
-/// A run that could not be carried out.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RunError(pub String);
-
-impl RunError {
-    pub(crate) fn transport(what: &str, e: impl std::fmt::Debug) -> Self {
-        RunError(format!("iceoryx2: {what}: {e:?}"))
-    }
-}
-
-impl std::fmt::Display for RunError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for RunError {}

@@ -1,4 +1,5 @@
-//! The run's MCAP log: its header (metadata, attachments, the robot for the 3-D view).
+//! The run's MCAP log: its header (metadata, attachments, the robot for the 3-D view), and
+//! the end-of-run records written from the summary.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -6,10 +7,10 @@ use std::path::Path;
 use xpdcs_dynamics::nalgebra::Isometry3;
 use xpdcs_log::{FrameTransform, LogHeader, Logger};
 
-use crate::RunError;
 use crate::config::Experiment;
+use crate::error::{ErrorKind, RunError};
+use crate::options::RunOptions;
 use crate::plan::Plan;
-use crate::run::RunOptions;
 
 /// Open the log of this run.
 pub fn create(
@@ -20,7 +21,9 @@ pub fn create(
 ) -> Result<Logger, RunError> {
     let robot = &experiment.robot;
     let topology = &plan.topology.topology;
-    let read = |p: &Path| std::fs::read(p).map_err(|e| RunError(format!("{}: {e}", p.display())));
+    let read = |p: &Path| {
+        std::fs::read(p).map_err(|e| RunError::new(ErrorKind::Log, format!("{}: {e}", p.display())))
+    };
     let urdf = read(&experiment.robot_path)?;
     let mut metadata = BTreeMap::new();
     for (k, v) in [
@@ -31,6 +34,8 @@ pub fn create(
         ("isolation", options.isolation.as_str().to_string()),
         ("pacing", options.pacing.as_str().to_string()),
         ("rate_hz", topology.rate_hz.to_string()),
+        ("exchange", topology.protocol.exchange.as_str().to_string()),
+        ("channel", topology.protocol.channel.as_str().to_string()),
         ("cycles", plan.cycles.to_string()),
         ("plant_substeps", experiment.plant.substeps.to_string()),
         ("seed", "none: runs are deterministic".to_string()),
@@ -83,18 +88,12 @@ pub fn create(
     let c = &experiment.controller;
     let estimates =
         (c.estimate_count() > 0).then(|| (c.estimate_count(), c.estimate_layout().to_string()));
-    let channels = (0..plan.channels.len())
+    let channels = plan
+        .channels
+        .iter()
         .map(|c| {
-            let (sent, arrived) = plan.modeled(c);
-            xpdcs_log::ChannelTiming {
-                label: plan.channels[c].0.label(),
-                modeled_s: (arrived - sent) as f64 * 1e-9,
-                hops: plan
-                    .modeled_hops(c)
-                    .iter()
-                    .map(|&(from, to, ns)| (plan.link_label(from, to), ns as f64 * 1e-9))
-                    .collect(),
-            }
+            let links = c.dirs.iter().map(|&d| plan.dir_label(d)).collect();
+            (c.channel.label(), links)
         })
         .collect();
     let header = LogHeader {
@@ -107,5 +106,26 @@ pub fn create(
         kinematics: Some(kinematics),
         rate_hz: topology.rate_hz,
     };
-    Logger::create(path, header).map_err(|e| RunError(e.to_string()))
+    Logger::create(path, header).map_err(RunError::log)
+}
+
+/// Write what only the end of the run knows, so `xpdcs report` can repeat the summary, and
+/// finish the file; returns its message count per channel.
+pub fn end(logger: Logger, summary: &crate::Summary) -> Result<xpdcs_log::ChannelCounts, RunError> {
+    use xpdcs_log::schema;
+    for c in &summary.channels {
+        logger
+            .summary(schema::LATENCY.0, c)
+            .map_err(RunError::log)?;
+    }
+    for l in &summary.links {
+        logger.summary(schema::LINKS.0, l).map_err(RunError::log)?;
+    }
+    for n in &summary.nodes {
+        logger.summary(schema::NODES.0, n).map_err(RunError::log)?;
+    }
+    logger
+        .summary(schema::RUN_END.0, &summary.run_end())
+        .map_err(RunError::log)?;
+    logger.finish().map_err(RunError::log)
 }

@@ -1,100 +1,183 @@
-//! What every actor knows before the run, like the program loaded into a transputer: the
-//! network, the route of every channel, and the modeled timeline of a cycle.
+//! What every logical process knows before the run, like the program loaded into a
+//! transputer: the network, every channel's route and message size, the link directions
+//! that carry traffic, the static model's prediction, and the lookahead between processes.
 
-use xpdcs_topology::{BoundTopology, Channel, CycleTiming, NodeId, Route, Workload};
+use xpdcs_topology::time::{NEVER, Ns, seconds};
+use xpdcs_topology::{
+    BoundTopology, Channel, ChannelPolicy, Clock, CycleTiming, Exchange, Hop, NodeId, Role,
+    Workload,
+};
 
-/// The wiring and timing of one run. Cloned into every actor; immutable.
+use crate::error::RunError;
+
+/// Values one packet between actors carries; longer messages travel as several parts.
+pub const MAX_VALUES: usize = 24;
+
+/// Hops a message records (the log's limit; longer routes are refused up front).
+pub const MAX_HOPS: usize = xpdcs_log::MAX_HOPS;
+
+/// A logical process: the plant, or one transputer.
+pub type Lp = usize;
+
+/// The plant's logical process; transputer `n` is LP `n + 1`.
+pub const PLANT: Lp = 0;
+
+/// The LP of transputer `node`.
+pub fn lp_of(node: NodeId) -> Lp {
+    node + 1
+}
+
+/// One logical channel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChannelPlan {
+    pub channel: Channel,
+    pub from: NodeId,
+    pub to: NodeId,
+    pub hops: Vec<Hop>,
+    /// The link direction of each hop (an index into [`Plan::dirs`]).
+    pub dirs: Vec<usize>,
+    pub values: usize,
+    pub bytes: usize,
+    /// Packets one message takes on the wire between actors.
+    pub parts: usize,
+    /// The transfer time of one message on each hop, ns.
+    pub transfer_ns: Vec<Ns>,
+    /// The process that outputs it at `from`, and the one that inputs it at `to`.
+    pub producer: Process,
+    pub consumer: Process,
+}
+
+/// A link direction that carries traffic.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DirPlan {
+    pub from: NodeId,
+    pub to: NodeId,
+    pub link: usize,
+    /// One acknowledge on this link: how long a credit takes back to `from`.
+    pub ack_ns: Ns,
+}
+
+/// The wiring and timing of one run. Shared by every actor; immutable.
 #[derive(Debug, Clone)]
 pub struct Plan {
     pub topology: BoundTopology,
-    pub channels: Vec<(Channel, NodeId, NodeId)>,
-    pub routes: Vec<Route>,
-    pub timing: CycleTiming,
-    pub period_ns: u64,
-    /// Per channel: modeled (sent, arrived) offsets from t_k, ns.
-    modeled_ns: Vec<(u64, u64)>,
-    /// Per channel, per hop: (from, to, modeled latency ns), from the previous hop's arrival
-    /// (or the send) to this hop's, so a channel's hops sum to its latency.
-    modeled_hops_ns: Vec<Vec<(NodeId, NodeId, u64)>>,
-    /// Per channel: packets of one message (ANLCT's estimates may need several).
-    parts: Vec<usize>,
-    /// Per joint: when its command is applied, ns from t_k.
-    pub apply_ns: Vec<u64>,
-    /// next_hop[node][channel]
-    next: Vec<Vec<Option<NodeId>>>,
+    pub clock: Clock,
+    pub workload: Workload,
+    pub channels: Vec<ChannelPlan>,
+    pub dirs: Vec<DirPlan>,
+    /// Samples in the run (t_0 .. t_{cycles-1}); nothing happens at or after `end_ns`.
     pub cycles: u64,
-    /// The run is logged: the controller reports its estimates and latencies to the plant,
-    /// which waits for them before closing a cycle.
+    pub end_ns: Ns,
+    /// The static model of one cycle (`xpdcs check`): the prediction the run is compared to.
+    pub predicted: CycleTiming,
+    /// lookahead[a][b]: the least virtual time between an event at LP `a` and its earliest
+    /// effect at LP `b`, over any chain of messages (a cycle through `a` for a == b).
+    pub lookahead: Vec<Vec<Ns>>,
+    /// The run is logged: destinations report every message, the controller its estimates.
     pub logging: bool,
 }
 
-fn ns(seconds: f64) -> u64 {
-    (seconds * 1e9).round().max(0.0) as u64
-}
+/// The most samples a run may keep in memory (its trajectory and commands, for the
+/// summary and the fingerprint): 16 bytes per joint and sample, 1 GiB.
+pub const MAX_SAMPLES: u64 = 1 << 26;
 
 impl Plan {
-    pub const PLANT: &'static str = "plant";
-
-    pub fn new(topology: BoundTopology, workload: &Workload, duration_s: f64) -> Plan {
-        let channels = topology.channels();
+    /// The plan of a run of `duration_s`. Fails, before any actor exists, on what a run
+    /// cannot carry: a route too long for a message's hop record, a run too long to keep.
+    pub fn new(
+        topology: BoundTopology,
+        workload: &Workload,
+        duration_s: f64,
+    ) -> Result<Plan, RunError> {
+        let t = &topology.topology;
+        let clock = t.clock();
         let routes = topology.routes();
-        let timing = topology.cycle_timing(workload);
-        let period_ns = ns(topology.topology.period());
-        let modeled_ns = channels
+        // Every link direction that carries traffic, ordered by its ends.
+        let mut dirs: Vec<DirPlan> = routes
             .iter()
-            .map(|(c, _, _)| {
-                let m = timing.message(*c).expect("every channel is timed");
-                (ns(m.sent), ns(m.arrived))
+            .flat_map(|r| &r.hops)
+            .map(|h| DirPlan {
+                from: h.from,
+                to: h.to,
+                link: h.link,
+                ack_ns: t.links[h.link].ack_ns(),
             })
             .collect();
-        let modeled_hops_ns = channels
-            .iter()
-            .map(|(c, _, _)| {
-                let m = timing.message(*c).expect("every channel is timed");
-                let mut previous = m.sent;
-                m.hops
-                    .iter()
-                    .map(|h| {
-                        let latency = ns(h.end) - ns(previous);
-                        previous = h.end;
-                        (h.hop.from, h.hop.to, latency)
-                    })
-                    .collect()
-            })
-            .collect();
-        let parts = channels
-            .iter()
-            .map(|(c, _, _)| match c {
-                Channel::Estimates => workload
-                    .estimate_values
-                    .div_ceil(crate::messages::MAX_VALUES)
-                    .max(1),
-                _ => 1,
-            })
-            .collect();
-        let nodes = topology.topology.nodes.len();
-        let mut next = vec![vec![None; channels.len()]; nodes];
-        for (i, route) in routes.iter().enumerate() {
-            for hop in &route.hops {
-                next[hop.from][i] = Some(hop.to);
+        dirs.sort_by_key(|d| (d.from, d.to, d.link));
+        dirs.dedup();
+        let mut channels = Vec::new();
+        for route in &routes {
+            if route.hops.len() > MAX_HOPS {
+                return Err(RunError::input(format!(
+                    "{}: channel {} crosses {} links; a message records at most {} hops: shorten the route (add a link)",
+                    t.source.display(),
+                    route.channel.label(),
+                    route.hops.len(),
+                    MAX_HOPS
+                )));
             }
+            let values = workload.message_values(route.channel);
+            let bytes = workload.message_bytes(route.channel);
+            let hop_dirs: Vec<usize> = route
+                .hops
+                .iter()
+                .map(|h| {
+                    dirs.iter()
+                        .position(|d| d.link == h.link && d.from == h.from)
+                        .expect("every hop's direction is listed")
+                })
+                .collect();
+            let transfer_ns = route
+                .hops
+                .iter()
+                .map(|h| t.links[h.link].transfer_ns(bytes))
+                .collect();
+            channels.push(ChannelPlan {
+                channel: route.channel,
+                from: route.from,
+                to: route.to,
+                hops: route.hops.clone(),
+                dirs: hop_dirs,
+                values,
+                bytes,
+                parts: values.div_ceil(MAX_VALUES).max(1),
+                transfer_ns,
+                producer: Process::producer(route.channel),
+                consumer: Process::consumer(route.channel),
+            });
         }
-        let apply_ns = timing.apply.iter().map(|a| ns(*a)).collect();
-        let cycles = (duration_s * topology.topology.rate_hz).round() as u64;
-        Plan {
+        let cycles = (duration_s * t.rate_hz).round();
+        if cycles.is_nan() || cycles < 1.0 {
+            return Err(RunError::input(format!(
+                "a run of {duration_s} s at {} Hz has no sample: make the duration at least one period ({} s)",
+                t.rate_hz,
+                1.0 / t.rate_hz
+            )));
+        }
+        let samples = cycles * topology.actuators.len() as f64;
+        if samples > MAX_SAMPLES as f64 {
+            return Err(RunError::input(format!(
+                "a run of {cycles:.0} cycles of {} joints keeps {samples:.0} samples, more than the {MAX_SAMPLES} a run may hold in memory: shorten the duration to at most {:.0} s",
+                topology.actuators.len(),
+                MAX_SAMPLES as f64 / topology.actuators.len() as f64 / t.rate_hz
+            )));
+        }
+        let cycles = cycles as u64;
+        let predicted = topology.cycle_timing(workload);
+        let mut plan = Plan {
+            clock,
+            workload: *workload,
+            end_ns: clock.tick_ns(cycles),
+            channels,
+            dirs,
+            cycles,
+            predicted,
+            lookahead: Vec::new(),
             logging: false,
             topology,
-            channels,
-            routes,
-            timing,
-            period_ns,
-            modeled_ns,
-            modeled_hops_ns,
-            parts,
-            apply_ns,
-            next,
-            cycles,
-        }
+        };
+        plan.lookahead = plan.lookahead_matrix();
+        Ok(plan)
     }
 
     pub fn with_logging(mut self, logging: bool) -> Self {
@@ -102,132 +185,218 @@ impl Plan {
         self
     }
 
-    /// Packets of the controller's report per cycle: the estimate chunks.
-    pub fn control_packets(&self, estimates: usize) -> usize {
-        estimates.div_ceil(crate::messages::MAX_VALUES)
-    }
-
-    pub fn control_service() -> String {
-        "control".into()
-    }
-
-    /// A logged run's wire from a transputer to the plant: its receipts (and the
-    /// controller's estimates).
-    pub fn report_service(&self, node: NodeId) -> String {
-        format!("wire/report/{}", self.topology.topology.nodes[node].name)
-    }
-
-    /// Whether some channel ends at `node` (it sends receipts when the run is logged).
-    pub fn is_destination(&self, node: NodeId) -> bool {
-        self.channels.iter().any(|(_, _, to)| *to == node)
-    }
-
-    /// Packets of one message on `channel`.
-    pub fn parts(&self, channel: usize) -> usize {
-        self.parts[channel]
-    }
-
-    /// The node a packet of `channel` arriving at `node` came from.
-    pub fn previous_hop(&self, node: NodeId, channel: usize) -> Option<NodeId> {
-        self.routes[channel]
-            .hops
-            .iter()
-            .find(|h| h.to == node)
-            .map(|h| h.from)
-    }
-
-    /// Modeled per-hop latencies of `channel`: (from, to, ns).
-    pub fn modeled_hops(&self, channel: usize) -> &[(NodeId, NodeId, u64)] {
-        &self.modeled_hops_ns[channel]
-    }
-
-    /// Every link direction that carries traffic, with the modeled latency of each packet
-    /// that crosses it in one cycle (ns), ordered by (from, to).
-    pub fn link_traffic(&self) -> Vec<((NodeId, NodeId), Vec<u64>)> {
-        let mut links: std::collections::BTreeMap<(NodeId, NodeId), Vec<u64>> =
-            std::collections::BTreeMap::new();
-        for (c, hops) in self.modeled_hops_ns.iter().enumerate() {
-            for &(from, to, latency) in hops {
-                let crossings = links.entry((from, to)).or_default();
-                crossings.extend(std::iter::repeat_n(latency, self.parts[c]));
+    /// Least lookahead of every direct interaction, closed over chains (Floyd-Warshall).
+    fn lookahead_matrix(&self) -> Vec<Vec<Ns>> {
+        let n = self.lps();
+        let mut d = vec![vec![NEVER; n]; n];
+        let mut edge = |a: Lp, b: Lp, ns: Ns| d[a][b] = d[a][b].min(ns);
+        for (i, dir) in self.dirs.iter().enumerate() {
+            let data = self
+                .channels
+                .iter()
+                .flat_map(|c| c.dirs.iter().zip(&c.transfer_ns))
+                .filter(|(d, _)| **d == i)
+                .map(|(_, ns)| *ns)
+                .min()
+                .unwrap_or(NEVER);
+            // Data from the sender; credits back from the receiver.
+            edge(lp_of(dir.from), lp_of(dir.to), data);
+            edge(lp_of(dir.to), lp_of(dir.from), dir.ack_ns);
+        }
+        for &act in &self.topology.actuators {
+            let cpu = self.topology.topology.nodes[act].cpu;
+            edge(PLANT, lp_of(act), cpu.sample_ns());
+            edge(lp_of(act), PLANT, cpu.apply_ns());
+        }
+        for k in 0..n {
+            for i in 0..n {
+                for j in 0..n {
+                    let via = d[i][k].saturating_add(d[k][j]);
+                    if via < d[i][j] {
+                        d[i][j] = via;
+                    }
+                }
             }
         }
-        links.into_iter().collect()
+        d
     }
 
-    /// Packets that arrive at `node` over links in one cycle.
-    pub fn arrivals_per_cycle(&self, node: NodeId) -> usize {
-        self.link_traffic()
-            .iter()
-            .filter(|((_, to), _)| *to == node)
-            .map(|(_, crossings)| crossings.len())
-            .sum()
-    }
-
-    /// "from->to" by node names.
-    pub fn link_label(&self, from: NodeId, to: NodeId) -> String {
-        let t = &self.topology.topology;
-        format!("{}->{}", t.nodes[from].name, t.nodes[to].name)
+    /// Logical processes: the plant and every transputer.
+    pub fn lps(&self) -> usize {
+        self.topology.topology.nodes.len() + 1
     }
 
     pub fn dof(&self) -> usize {
         self.topology.actuators.len()
     }
 
+    pub fn policy(&self) -> ChannelPolicy {
+        self.topology.topology.protocol.channel
+    }
+
+    pub fn exchange(&self) -> Exchange {
+        self.topology.topology.protocol.exchange
+    }
+
     pub fn period(&self) -> f64 {
-        self.period_ns as f64 * 1e-9
+        1.0 / self.clock.rate_hz
     }
 
-    pub fn channel_index(&self, c: Channel) -> usize {
-        self.channels
-            .iter()
-            .position(|(x, _, _)| *x == c)
-            .expect("the plan has every channel")
+    pub fn channel_index(&self, c: Channel) -> Option<usize> {
+        self.channels.iter().position(|x| x.channel == c)
     }
 
-    pub fn destination(&self, channel: usize) -> NodeId {
-        self.channels[channel].2
+    pub fn node_name(&self, node: NodeId) -> &str {
+        &self.topology.topology.nodes[node].name
     }
 
-    pub fn next_hop(&self, node: NodeId, channel: usize) -> Option<NodeId> {
-        self.next[node][channel]
+    /// "from->to" by node names.
+    pub fn dir_label(&self, dir: usize) -> String {
+        let d = &self.dirs[dir];
+        format!("{}->{}", self.node_name(d.from), self.node_name(d.to))
     }
 
-    pub fn modeled(&self, channel: usize) -> (u64, u64) {
-        self.modeled_ns[channel]
+    /// The actuator node of each joint.
+    pub fn actuator(&self, joint: usize) -> NodeId {
+        self.topology.actuators[joint]
+    }
+
+    pub fn joint_of(&self, node: NodeId) -> Option<usize> {
+        self.topology.actuators.iter().position(|&a| a == node)
+    }
+
+    pub fn role(&self, node: NodeId) -> Role {
+        self.topology.topology.nodes[node].role
+    }
+
+    /// The network has an adaptation node: the controller's ANLCT runs split.
+    pub fn split(&self) -> bool {
+        self.topology.topology.adaptation().is_some()
     }
 
     pub fn neighbours(&self, node: NodeId) -> Vec<NodeId> {
-        self.topology
+        let mut n: Vec<NodeId> = self
+            .topology
             .topology
             .neighbours(node)
             .map(|(_, n)| n)
-            .collect()
+            .collect();
+        n.sort_unstable();
+        n.dedup();
+        n
     }
 
-    pub fn actor_name(&self, node: NodeId) -> String {
-        format!("node/{}", self.topology.topology.nodes[node].name)
+    /// The predicted latency of channel `c`, s.
+    pub fn predicted_latency(&self, c: usize) -> f64 {
+        seconds(self.predicted.messages[c].latency_ns())
     }
 
-    /// The service of the link direction from `from` to `to`.
+    // Service names: one publish-subscribe service per link (both directions' traffic
+    // from `from` to `to`: data, and credits for the other direction), per plant wire, and
+    // per transputer for the engine's grants and the transputer's reports.
+
+    pub fn actor_name(&self, lp: Lp) -> String {
+        if lp == PLANT {
+            "plant".into()
+        } else {
+            format!("node/{}", self.node_name(lp - 1))
+        }
+    }
+
     pub fn link_service(&self, from: NodeId, to: NodeId) -> String {
-        let t = &self.topology.topology;
-        format!("link/{}/{}", t.nodes[from].name, t.nodes[to].name)
+        format!("link/{}/{}", self.node_name(from), self.node_name(to))
     }
 
     pub fn sense_service(joint: usize) -> String {
-        format!("wire/sense{joint}")
+        format!("wire/sense/{joint}")
     }
 
     pub fn drive_service(joint: usize) -> String {
-        format!("wire/drive{joint}")
+        format!("wire/drive/{joint}")
     }
 
-    pub fn ready_service(&self, node: NodeId) -> String {
-        format!("wire/ready/{}", self.topology.topology.nodes[node].name)
+    /// Engine to transputer: grants and the stop.
+    pub fn grant_service(&self, node: NodeId) -> String {
+        format!("ctl/{}", self.node_name(node))
     }
 
-    pub fn tick_service() -> String {
-        "wire/tick".into()
+    /// Transputer to engine: reports, log records, statistics.
+    pub fn report_service(&self, node: NodeId) -> String {
+        format!("up/{}", self.node_name(node))
+    }
+}
+
+/// The processes of a transputer (ARCHITECTURE.md has their occam).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Process {
+    Control,
+    Sampler,
+    Driver,
+    Stream,
+    Collect,
+    Adapt,
+    /// The forwarding process of the link direction into its node (a [`Plan::dirs`] index).
+    Forward(usize),
+}
+
+impl Process {
+    /// Who outputs a channel's messages.
+    pub fn producer(c: Channel) -> Process {
+        match c {
+            Channel::State(_) => Process::Sampler,
+            Channel::Torque(_) | Channel::HostLog | Channel::ToAdaptation => Process::Control,
+            Channel::HostReference => Process::Stream,
+            Channel::Estimates => Process::Adapt,
+        }
+    }
+
+    /// Who inputs them.
+    pub fn consumer(c: Channel) -> Process {
+        match c {
+            Channel::State(_) | Channel::HostReference | Channel::Estimates => Process::Control,
+            Channel::Torque(_) => Process::Driver,
+            Channel::HostLog => Process::Collect,
+            Channel::ToAdaptation => Process::Adapt,
+        }
+    }
+
+    pub(crate) fn code(self) -> u32 {
+        match self {
+            Process::Control => 0,
+            Process::Sampler => 1,
+            Process::Driver => 2,
+            Process::Stream => 3,
+            Process::Collect => 4,
+            Process::Adapt => 5,
+            Process::Forward(d) => 1000 + d as u32,
+        }
+    }
+
+    pub(crate) fn from_code(code: u32, plan: &Plan) -> Option<Process> {
+        Some(match code {
+            0 => Process::Control,
+            1 => Process::Sampler,
+            2 => Process::Driver,
+            3 => Process::Stream,
+            4 => Process::Collect,
+            5 => Process::Adapt,
+            c if c >= 1000 && ((c - 1000) as usize) < plan.dirs.len() => {
+                Process::Forward((c - 1000) as usize)
+            }
+            _ => return None,
+        })
+    }
+
+    /// "control", "forward(act0->act1)", ...
+    pub fn label(self, plan: &Plan) -> String {
+        match self {
+            Process::Control => "control".into(),
+            Process::Sampler => "sampler".into(),
+            Process::Driver => "driver".into(),
+            Process::Stream => "stream".into(),
+            Process::Collect => "collect".into(),
+            Process::Adapt => "adapt".into(),
+            Process::Forward(d) => format!("forward({})", plan.dir_label(d)),
+        }
     }
 }

@@ -1,14 +1,15 @@
-//! The end-of-run summary: tracking per joint, latency per channel, the schedule.
+//! The end-of-run summary: tracking per joint, the emulated network (latency per channel,
+//! use of links and CPUs), the schedule, and the emulator's own wall clock, which is never
+//! mixed with virtual time: emulated values are `emulated_*`, wall-clock ones `host_*`.
 
 use serde::{Deserialize, Serialize};
-use xpdcs_control::ErrorNorms;
 
-use crate::actors::{ChannelStats, PlantRecord};
-use crate::config::Experiment;
-use crate::plan::Plan;
-use crate::run::RunOptions;
+use crate::packet::{Final, Stat};
+use crate::plan::{Lp, Plan};
+use crate::plant::PlantRecord;
+use crate::stats::{fingerprint, quantile, quantiles};
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct JointSummary {
     pub name: String,
     /// Eq. 11 of the paper exactly as printed: (1/t) (integral of e^2 dt)^(1/2), rad.
@@ -16,36 +17,111 @@ pub struct JointSummary {
     /// Root mean square error, rad.
     pub rms: f64,
     pub max_abs: f64,
+    /// From a command's sample to its application at the motor, s: the static model's,
+    /// and the emulated median and largest.
+    pub predicted_apply_s: f64,
+    pub apply_delay_p50_s: f64,
+    pub apply_delay_max_s: f64,
 }
 
-/// Also the `/net/latency` record of a run log, field for field.
+/// One logical channel. Also the `/net/latency` record of a run log, field for field.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct LatencySummary {
+pub struct ChannelSummary {
     pub channel: String,
-    pub messages: usize,
-    /// The timing model's latency, s.
-    pub modeled_s: f64,
-    /// Wall clock through iceoryx2, s.
-    pub measured_p50_s: f64,
-    pub measured_p99_s: f64,
-    pub measured_max_s: f64,
+    /// Messages the receiving process took, and messages replaced by newer ones before
+    /// they were taken (`latest`).
+    pub messages: u64,
+    pub overwritten: u64,
+    /// Latency from the sender's output to the receiver's input, s: the static model's
+    /// one-cycle prediction, and the emulation's distribution (virtual time).
+    pub predicted_s: f64,
+    pub emulated_p50_s: f64,
+    pub emulated_p99_s: f64,
+    pub emulated_max_s: f64,
+    /// The emulator's own wall-clock transport time through iceoryx2, end to end, s.
+    pub host_p50_s: f64,
+    pub host_p99_s: f64,
+    pub host_max_s: f64,
 }
 
-/// One link direction: the hop latency of the packets that cross it. Also the `/net/links`
-/// record of a run log.
+/// One link direction. Also the `/net/links` record of a run log.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LinkSummary {
     /// "from->to" by node names.
     pub link: String,
-    pub messages: usize,
-    /// The timing model's hop latency (from the previous node's receipt) of the packets
-    /// crossing it in one cycle: mean and largest, s.
-    pub modeled_mean_s: f64,
-    pub modeled_max_s: f64,
-    /// Wall clock through iceoryx2, s.
-    pub measured_p50_s: f64,
-    pub measured_p99_s: f64,
-    pub measured_max_s: f64,
+    pub messages: u64,
+    /// Fraction of the run's virtual time it was transferring.
+    pub utilisation: f64,
+    /// Wall-clock time per hop through iceoryx2, s.
+    pub host_p50_s: f64,
+    pub host_p99_s: f64,
+    pub host_max_s: f64,
+}
+
+/// One transputer. Also the `/net/nodes` record of a run log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NodeSummary {
+    pub name: String,
+    /// Fraction of the run's virtual time its CPU was busy.
+    pub cpu_busy: f64,
+    /// Time its processes spent in outputs waiting for a receiver or a busy link, s.
+    pub blocked_s: f64,
+}
+
+/// One wait of a deadlock's wait-for cycle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Wait {
+    pub node: String,
+    pub process: String,
+    /// "node.process"
+    pub waits_for: String,
+    pub channel: String,
+}
+
+/// Every process blocked, no timer left: when, and the cycle of waits.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Deadlock {
+    pub time_s: f64,
+    pub cycle: u64,
+    pub waits: Vec<Wait>,
+}
+
+impl Deadlock {
+    /// "ctrl.control waits on state0 for act1.forward(act0->act1); ..."
+    pub fn describe(&self) -> String {
+        let waits: Vec<String> = self
+            .waits
+            .iter()
+            .map(|w| {
+                format!(
+                    "{}.{} waits on {} for {}",
+                    w.node, w.process, w.channel, w.waits_for
+                )
+            })
+            .collect();
+        format!(
+            "the network deadlocked at t = {:.6} s (cycle {}): {}",
+            self.time_s,
+            self.cycle,
+            waits.join("; ")
+        )
+    }
+}
+
+/// What only the end of the run knows. Also the `/run/end` record of a run log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunEnd {
+    pub wall_s: f64,
+    pub realtime_factor: f64,
+    pub slack_s: Option<f64>,
+    pub predicted_fits: bool,
+    pub achieved_rate_hz: f64,
+    pub unused_samples: u64,
+    pub skipped_samples: u64,
+    pub trajectory_fnv1a: String,
+    pub deadlock: Option<Deadlock>,
+    /// Per joint: the predicted, median and largest delay from sample to application, s.
+    pub apply_s: Vec<[f64; 3]>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -58,24 +134,38 @@ pub struct Summary {
     pub duration_s: f64,
     pub cycles: u64,
     pub rate_hz: f64,
+    /// Commands applied per second and joint: the control rate the network achieved.
+    pub achieved_rate_hz: f64,
     pub joints: Vec<JointSummary>,
-    pub channels: Vec<LatencySummary>,
+    pub channels: Vec<ChannelSummary>,
     pub links: Vec<LinkSummary>,
-    /// Commands the model lands after the next sample (per command).
+    pub nodes: Vec<NodeSummary>,
+    pub commands_applied: u64,
+    /// Commands applied after the sample that followed their own.
     pub late_commands: u64,
-    /// Realtime pacing: cycles whose commands came in after the next deadline.
+    /// Samples (per joint, summed) the control law never used: skipped by a blocked
+    /// sampler, overwritten (`latest`), or still in flight at the end.
+    pub unused_samples: u64,
+    /// Of those, samples a blocked sampler never took.
+    pub skipped_samples: u64,
+    /// Realtime pacing: periods whose events finished after the period's end in wall time.
     pub overruns: u64,
     /// Realtime pacing: release jitter (wake-up minus deadline), s.
     pub jitter_p50_s: Option<f64>,
     pub jitter_p99_s: Option<f64>,
     pub jitter_max_s: Option<f64>,
-    /// Modeled slack of a cycle to its period, s (negative: commands land late).
-    pub slack_s: f64,
+    /// The static model's slack of a cycle's last command to its period, s (null if its
+    /// cycle deadlocks), and whether its whole cycle fits in the period (then the emulation
+    /// repeats it exactly).
+    pub slack_s: Option<f64>,
+    pub predicted_fits: bool,
+    /// Null, or the deadlock that ended the run.
+    pub deadlock: Option<Deadlock>,
     pub wall_s: f64,
     /// Simulated seconds per wall second.
     pub realtime_factor: f64,
-    /// FNV-1a of the bits of every true joint position and commanded torque, as hex: equal
-    /// fingerprints mean bit-identical runs.
+    /// FNV-1a of the bits of the true joint positions and commanded torques at every
+    /// sample, as hex: equal fingerprints mean bit-identical runs.
     pub trajectory_fnv1a: String,
     /// The MCAP log and its message count per channel, when the run wrote one.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -84,86 +174,127 @@ pub struct Summary {
     pub log_messages: Option<std::collections::BTreeMap<String, u64>>,
 }
 
-/// FNV-1a over the bit patterns of `values`.
-pub fn fingerprint<'a>(values: impl IntoIterator<Item = &'a f64>) -> u64 {
-    values.into_iter().fold(0xcbf2_9ce4_8422_2325u64, |h, v| {
-        v.to_bits().to_le_bytes().iter().fold(h, |h, b| {
-            (h ^ u64::from(*b)).wrapping_mul(0x0000_0100_0000_01b3)
-        })
-    })
+/// Everything a summary is made from.
+#[derive(Debug)]
+pub(crate) struct Parts<'a> {
+    pub plan: &'a Plan,
+    pub experiment: &'a crate::config::Experiment,
+    pub options: &'a crate::options::RunOptions,
+    pub record: &'a PlantRecord,
+    pub norms: &'a xpdcs_control::ErrorNorms,
+    pub finals: &'a [(Lp, Final)],
+    pub deadlock: Option<Deadlock>,
+    pub wall_s: f64,
 }
 
-/// The p-quantile (0..1) of sorted values, nearest rank.
-pub fn quantile(sorted: &[u64], p: f64) -> u64 {
-    if sorted.is_empty() {
-        return 0;
-    }
-    let rank = ((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
-    sorted[rank - 1]
+fn s(ns: u64) -> f64 {
+    ns as f64 * 1e-9
 }
 
 impl Summary {
-    #[allow(clippy::too_many_arguments)]
-    pub fn new(
-        plan: &Plan,
-        experiment: &Experiment,
-        options: &RunOptions,
-        record: &PlantRecord,
-        norms: &ErrorNorms,
-        stats: &[Option<ChannelStats>],
-        link_stats: &[Option<ChannelStats>],
-        wall_s: f64,
-        duration_s: f64,
-    ) -> Summary {
-        let joints = experiment
+    pub(crate) fn new(p: Parts) -> Summary {
+        let plan = p.plan;
+        let end = plan.end_ns.max(1) as f64;
+        let mut channels: Vec<ChannelSummary> = plan
+            .channels
+            .iter()
+            .enumerate()
+            .map(|(c, ch)| ChannelSummary {
+                channel: ch.channel.label(),
+                messages: 0,
+                overwritten: 0,
+                predicted_s: plan.predicted_latency(c),
+                emulated_p50_s: 0.0,
+                emulated_p99_s: 0.0,
+                emulated_max_s: 0.0,
+                host_p50_s: 0.0,
+                host_p99_s: 0.0,
+                host_max_s: 0.0,
+            })
+            .collect();
+        let mut links: Vec<LinkSummary> = (0..plan.dirs.len())
+            .map(|d| LinkSummary {
+                link: plan.dir_label(d),
+                messages: 0,
+                utilisation: 0.0,
+                host_p50_s: 0.0,
+                host_p99_s: 0.0,
+                host_max_s: 0.0,
+            })
+            .collect();
+        let mut nodes: Vec<NodeSummary> = (0..plan.topology.topology.nodes.len())
+            .map(|n| NodeSummary {
+                name: plan.node_name(n).to_string(),
+                cpu_busy: 0.0,
+                blocked_s: 0.0,
+            })
+            .collect();
+        let n = plan.dof();
+        let (mut used, mut skipped) = (vec![0u64; n], 0u64);
+        for (lp, f) in p.finals {
+            for stat in &f.stats {
+                match *stat {
+                    Stat::Channel {
+                        channel,
+                        delivered,
+                        overwritten,
+                        emulated,
+                        host,
+                    } => {
+                        let c = &mut channels[channel];
+                        c.messages = delivered;
+                        c.overwritten += overwritten;
+                        [c.emulated_p50_s, c.emulated_p99_s, c.emulated_max_s] = emulated.map(s);
+                        [c.host_p50_s, c.host_p99_s, c.host_max_s] = host.map(s);
+                    }
+                    Stat::Source {
+                        channel,
+                        overwritten,
+                    } => channels[channel].overwritten += overwritten,
+                    Stat::Sending {
+                        dir,
+                        messages,
+                        busy_ns,
+                    } => {
+                        links[dir].messages = messages;
+                        links[dir].utilisation = busy_ns as f64 / end;
+                    }
+                    Stat::Receiving { dir, host } => {
+                        let l = &mut links[dir];
+                        [l.host_p50_s, l.host_p99_s, l.host_max_s] = host.map(s);
+                    }
+                    Stat::Node {
+                        busy_ns,
+                        blocked_ns,
+                        ..
+                    } => {
+                        nodes[lp - 1].cpu_busy = busy_ns as f64 / end;
+                        nodes[lp - 1].blocked_s = s(blocked_ns);
+                    }
+                    Stat::Sampler { skipped: k, .. } => skipped += k,
+                    Stat::Used { joint, samples } => used[joint] = samples,
+                }
+            }
+        }
+        let record = p.record;
+        let ticks = (record.true_q.len() / n.max(1)) as u64;
+        let unused = used.iter().map(|u| ticks.saturating_sub(*u)).sum();
+        let joints = p
+            .experiment
             .robot
             .joints
             .iter()
             .enumerate()
-            .map(|(j, joint)| JointSummary {
-                name: joint.name.clone(),
-                l2_paper: norms.l2_paper(j),
-                rms: norms.rms(j),
-                max_abs: norms.max_abs(j),
-            })
-            .collect();
-        let channels = plan
-            .channels
-            .iter()
-            .enumerate()
-            .map(|(i, (c, _, _))| {
-                let st = stats.get(i).copied().flatten().unwrap_or_default();
-                let (sent, arrived) = plan.modeled(i);
-                LatencySummary {
-                    channel: c.label(),
-                    messages: st.messages,
-                    modeled_s: (arrived - sent) as f64 * 1e-9,
-                    measured_p50_s: st.p50_ns as f64 * 1e-9,
-                    measured_p99_s: st.p99_ns as f64 * 1e-9,
-                    measured_max_s: st.max_ns as f64 * 1e-9,
-                }
-            })
-            .collect();
-        let nodes = plan.topology.topology.nodes.len();
-        let links = plan
-            .link_traffic()
-            .into_iter()
-            .map(|((from, to), crossings)| {
-                let st = link_stats
-                    .get(from * nodes + to)
-                    .copied()
-                    .flatten()
-                    .unwrap_or_default();
-                let max = crossings.iter().copied().max().unwrap_or(0);
-                let mean = crossings.iter().sum::<u64>() as f64 / crossings.len().max(1) as f64;
-                LinkSummary {
-                    link: plan.link_label(from, to),
-                    messages: st.messages,
-                    modeled_mean_s: mean * 1e-9,
-                    modeled_max_s: max as f64 * 1e-9,
-                    measured_p50_s: st.p50_ns as f64 * 1e-9,
-                    measured_p99_s: st.p99_ns as f64 * 1e-9,
-                    measured_max_s: st.max_ns as f64 * 1e-9,
+            .map(|(j, joint)| {
+                let [p50, _, max] = quantiles(&mut record.apply_delay_ns[j].clone());
+                JointSummary {
+                    name: joint.name.clone(),
+                    l2_paper: p.norms.l2_paper(j),
+                    rms: p.norms.rms(j),
+                    max_abs: p.norms.max_abs(j),
+                    predicted_apply_s: s(plan.predicted.apply_ns[j]),
+                    apply_delay_p50_s: s(p50),
+                    apply_delay_max_s: s(max),
                 }
             })
             .collect();
@@ -173,28 +304,36 @@ impl Summary {
             .map(|j| (*j).max(0) as u64)
             .collect();
         jitter.sort_unstable();
-        let jitter_at = |p: f64| (!jitter.is_empty()).then(|| quantile(&jitter, p) as f64 * 1e-9);
+        let jitter_at = |q: f64| (!jitter.is_empty()).then(|| s(quantile(&jitter, q)));
+        let duration_s = plan.cycles as f64 * plan.period();
         Summary {
             topology: plan.topology.topology.name.clone(),
-            robot: experiment.robot.name.clone(),
-            law: experiment.controller.kind().as_str().into(),
-            isolation: options.isolation.as_str().into(),
-            pacing: options.pacing.as_str().into(),
+            robot: p.experiment.robot.name.clone(),
+            law: p.experiment.controller.kind().as_str().into(),
+            isolation: p.options.isolation.as_str().into(),
+            pacing: p.options.pacing.as_str().into(),
             duration_s,
             cycles: plan.cycles,
-            rate_hz: plan.topology.topology.rate_hz,
+            rate_hz: plan.clock.rate_hz,
+            achieved_rate_hz: record.commands_applied as f64 / n.max(1) as f64 / duration_s,
             joints,
             channels,
             links,
+            nodes,
+            commands_applied: record.commands_applied,
             late_commands: record.late_commands,
+            unused_samples: unused,
+            skipped_samples: skipped,
             overruns: record.overruns,
             jitter_p50_s: jitter_at(0.5),
             jitter_p99_s: jitter_at(0.99),
-            jitter_max_s: jitter.last().map(|j| *j as f64 * 1e-9),
-            slack_s: plan.timing.slack(),
-            wall_s,
-            realtime_factor: if wall_s > 0.0 {
-                duration_s / wall_s
+            jitter_max_s: jitter.last().map(|j| s(*j)),
+            slack_s: Some(plan.predicted.slack()).filter(|s| s.is_finite()),
+            predicted_fits: plan.predicted.fits(),
+            deadlock: p.deadlock,
+            wall_s: p.wall_s,
+            realtime_factor: if p.wall_s > 0.0 {
+                duration_s / p.wall_s
             } else {
                 0.0
             },
@@ -207,13 +346,39 @@ impl Summary {
         }
     }
 
+    /// The `/run/end` record.
+    pub fn run_end(&self) -> RunEnd {
+        RunEnd {
+            wall_s: self.wall_s,
+            realtime_factor: self.realtime_factor,
+            slack_s: self.slack_s,
+            predicted_fits: self.predicted_fits,
+            achieved_rate_hz: self.achieved_rate_hz,
+            unused_samples: self.unused_samples,
+            skipped_samples: self.skipped_samples,
+            trajectory_fnv1a: self.trajectory_fnv1a.clone(),
+            deadlock: self.deadlock.clone(),
+            apply_s: self
+                .joints
+                .iter()
+                .map(|j| {
+                    [
+                        j.predicted_apply_s,
+                        j.apply_delay_p50_s,
+                        j.apply_delay_max_s,
+                    ]
+                })
+                .collect(),
+        }
+    }
+
     /// The summary as a person reads it.
     pub fn to_text(&self) -> String {
         use std::fmt::Write as _;
         let mut s = String::new();
         let _ = writeln!(
             s,
-            "{} on '{}' ({} joints), {} over {:.1} s: {} cycles at {} Hz, {} isolation, {} pacing",
+            "{} on '{}' ({} joints), {} over {:.3} s: {} cycles at {} Hz, {} isolation, {} pacing",
             self.law,
             self.topology,
             self.joints.len(),
@@ -226,64 +391,107 @@ impl Summary {
         );
         let _ = writeln!(
             s,
-            "\ntracking error (rad)          L2 eq. 11 as printed         RMS      max |e|"
+            "\ntracking error (rad)        L2 eq. 11 as printed          RMS      max |e|   sample to motor (us): predicted  emulated p50    max"
         );
         for j in &self.joints {
             let _ = writeln!(
                 s,
-                "  {:<26} {:>22.6e} {:>12.6e} {:>12.6e}",
-                j.name, j.l2_paper, j.rms, j.max_abs
+                "  {:<24} {:>22.6e} {:>12.6e} {:>12.6e} {:>28.3} {:>14.3} {:>8.3}",
+                j.name,
+                j.l2_paper,
+                j.rms,
+                j.max_abs,
+                j.predicted_apply_s * 1e6,
+                j.apply_delay_p50_s * 1e6,
+                j.apply_delay_max_s * 1e6
             );
         }
         let _ = writeln!(
             s,
-            "\nlatency per channel (us)   messages   modeled   measured p50      p99      max"
+            "\nlatency per channel, output to input (us)     emulated (virtual time)          host wall clock (iceoryx2)"
+        );
+        let _ = writeln!(
+            s,
+            "  {:<16} {:>8} {:>6} {:>10} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
+            "channel", "messages", "lost", "predicted", "p50", "p99", "max", "p50", "p99", "max"
         );
         for c in &self.channels {
             let _ = writeln!(
                 s,
-                "  {:<24} {:>8} {:>9.1} {:>14.1} {:>8.1} {:>8.1}",
+                "  {:<16} {:>8} {:>6} {:>10.3} {:>9.3} {:>9.3} {:>9.3} {:>9.1} {:>9.1} {:>9.1}",
                 c.channel,
                 c.messages,
-                c.modeled_s * 1e6,
-                c.measured_p50_s * 1e6,
-                c.measured_p99_s * 1e6,
-                c.measured_max_s * 1e6
+                c.overwritten,
+                c.predicted_s * 1e6,
+                c.emulated_p50_s * 1e6,
+                c.emulated_p99_s * 1e6,
+                c.emulated_max_s * 1e6,
+                c.host_p50_s * 1e6,
+                c.host_p99_s * 1e6,
+                c.host_max_s * 1e6
             );
         }
         let _ = writeln!(
             s,
-            "\nlatency per link (us)      messages   modeled mean/max   measured p50      p99      max"
+            "\nlinks                messages  busy   host p50/p99/max per hop (us)"
         );
         for l in &self.links {
             let _ = writeln!(
                 s,
-                "  {:<24} {:>8} {:>8.1} {:>8.1} {:>14.1} {:>8.1} {:>8.1}",
+                "  {:<18} {:>8} {:>5.1}%   {:.1} / {:.1} / {:.1}",
                 l.link,
                 l.messages,
-                l.modeled_mean_s * 1e6,
-                l.modeled_max_s * 1e6,
-                l.measured_p50_s * 1e6,
-                l.measured_p99_s * 1e6,
-                l.measured_max_s * 1e6
+                l.utilisation * 100.0,
+                l.host_p50_s * 1e6,
+                l.host_p99_s * 1e6,
+                l.host_max_s * 1e6
+            );
+        }
+        let _ = writeln!(s, "\nnodes      cpu busy   blocked in outputs (s)");
+        for n in &self.nodes {
+            let _ = writeln!(
+                s,
+                "  {:<8} {:>7.1}%   {:.6}",
+                n.name,
+                n.cpu_busy * 100.0,
+                n.blocked_s
             );
         }
         let _ = writeln!(
             s,
-            "\nschedule: modeled slack {:.1} us per cycle; {} late commands; {} overruns",
-            self.slack_s * 1e6,
+            "\nschedule: achieved {:.1} Hz of {} Hz ({} commands applied, {} late); {} samples unused ({} skipped by blocked samplers)",
+            self.achieved_rate_hz,
+            self.rate_hz,
+            self.commands_applied,
             self.late_commands,
-            self.overruns
+            self.unused_samples,
+            self.skipped_samples
         );
+        let _ = writeln!(
+            s,
+            "static model (`xpdcs check`): {}",
+            match (self.slack_s, self.predicted_fits) {
+                (None, _) => "its cycle deadlocks".to_string(),
+                (Some(slack), fits) => format!(
+                    "slack {:.1} us per cycle; the cycle {} the period",
+                    slack * 1e6,
+                    if fits { "fits in" } else { "does not fit in" }
+                ),
+            }
+        );
+        if let Some(d) = &self.deadlock {
+            let _ = writeln!(s, "DEADLOCK: {}", d.describe());
+        }
         if let (Some(p50), Some(p99), Some(max)) =
             (self.jitter_p50_s, self.jitter_p99_s, self.jitter_max_s)
         {
             let _ = writeln!(
                 s,
-                "release jitter: p50 {:.1} us, p99 {:.1} us, max {:.1} us",
+                "release jitter: p50 {:.1} us, p99 {:.1} us, max {:.1} us; {} overruns",
                 p50 * 1e6,
                 p99 * 1e6,
-                max * 1e6
+                max * 1e6,
+                self.overruns
             );
         }
         let _ = writeln!(
@@ -300,17 +508,5 @@ impl Summary {
             );
         }
         s
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn quantiles_use_nearest_rank() {
-        let v: Vec<u64> = (1..=100).collect();
-        assert_eq!(super::quantile(&v, 0.5), 50);
-        assert_eq!(super::quantile(&v, 0.99), 99);
-        assert_eq!(super::quantile(&[7], 0.99), 7);
-        assert_eq!(super::quantile(&[], 0.5), 0);
     }
 }

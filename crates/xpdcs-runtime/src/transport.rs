@@ -1,5 +1,8 @@
 //! iceoryx2 plumbing: one node per actor, a publish-subscribe service per link direction
 //! and per physical wire, and an event service per actor for wake-ups.
+//!
+//! Data between actors never wakes anyone: an actor acts only when the engine grants it
+//! time, so only the engine's grants and the actors' reports notify.
 
 use std::time::Duration;
 
@@ -9,8 +12,8 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
-use crate::RunError;
-use crate::messages::Packet;
+use crate::error::RunError;
+use crate::packet::Packet;
 
 /// Where a run's iceoryx2 resources live: a short prefix and a root directory of its own,
 /// so concurrent runs (and tests) never see each other.
@@ -18,7 +21,7 @@ use crate::messages::Packet;
 pub struct Isolation {
     pub prefix: String,
     pub root: std::path::PathBuf,
-    /// Whether receivers sleep on events (thread and process modes): inline stepping polls
+    /// Whether receivers sleep on events (thread and process modes): inline stepping calls
     /// every actor in turn, so it skips the notifications.
     pub wake: bool,
 }
@@ -29,7 +32,7 @@ impl Isolation {
         use std::sync::atomic::{AtomicU32, Ordering};
         static RUNS: AtomicU32 = AtomicU32::new(0);
         let run = RUNS.fetch_add(1, Ordering::Relaxed);
-        let nanos = crate::messages::wall_ns() % 1_000_000;
+        let nanos = crate::packet::wall_ns() % 1_000_000;
         let prefix = format!("x{}_{run}_{nanos}_", std::process::id());
         let root = std::env::temp_dir().join("xpdcs-iox").join(&prefix);
         Isolation {
@@ -43,8 +46,12 @@ impl Isolation {
         let mut cfg = Config::default();
         cfg.global.prefix =
             FileName::new(self.prefix.as_bytes()).map_err(|e| RunError::transport("prefix", e))?;
-        std::fs::create_dir_all(&self.root)
-            .map_err(|e| RunError(format!("cannot create {}: {e}", self.root.display())))?;
+        std::fs::create_dir_all(&self.root).map_err(|e| {
+            RunError::new(
+                crate::error::ErrorKind::Transport,
+                format!("cannot create {}: {e}", self.root.display()),
+            )
+        })?;
         let mut root = self.root.to_string_lossy().into_owned();
         root.push('/');
         let path = Path::new(root.as_bytes()).map_err(|e| RunError::transport("root path", e))?;
@@ -72,56 +79,107 @@ impl Isolation {
 
 type PubSub<S> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, Packet, ()>;
 
-/// An outgoing connection: a publisher and the receiver's wake-up notifier.
+/// What a service is for; both ends open it with the same settings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Qos {
+    /// Between transputers, and a drive wire: a full queue is an error, never a silent drop.
+    Data,
+    /// The plant's samples to an actuator: only the newest matter, the oldest are dropped.
+    Sense,
+    /// A transputer's reports to the engine: the sender waits for room (the engine drains
+    /// all the time), and the engine is woken.
+    Report,
+    /// The engine's grants to a transputer, which is woken.
+    Grant,
+}
+
+/// An outgoing connection: a publisher, and the receiver's wake-up notifier where the
+/// service wakes its receiver.
 #[derive(Debug)]
 pub struct Outlet<S: Service> {
     service: PubSub<S>,
     publisher: Publisher<S, Packet, ()>,
-    notifier: Notifier<S>,
-    wake: bool,
+    notifier: Option<Notifier<S>>,
     name: String,
 }
 
 impl<S: Service> Outlet<S> {
-    /// Send and wake the receiver. A full queue is an error, never a silent drop: the
-    /// publisher discards instead of blocking (one thread may host both ends), and a
-    /// delivery count of zero says so.
+    /// Send (and wake the receiver if the service does). A full queue is an error, never a
+    /// silent drop, except on a sense wire, whose oldest samples are stale anyway.
     pub fn send(&self, packet: Packet) -> Result<(), RunError> {
         let delivered = self
             .publisher
             .send_copy(packet)
             .map_err(|e| RunError::transport("send", e))?;
         if delivered == 0 {
-            return Err(RunError(format!(
-                "a message on '{}' was not delivered (receiver gone or its queue full)",
-                self.name
-            )));
+            return Err(RunError::new(
+                crate::error::ErrorKind::Transport,
+                format!(
+                    "a message on '{}' was not delivered (receiver gone or its queue full)",
+                    self.name
+                ),
+            ));
         }
-        if self.wake {
-            self.notifier
-                .notify()
-                .map_err(|e| RunError::transport("notify", e))?;
+        if let Some(n) = &self.notifier {
+            n.notify().map_err(|e| RunError::transport("notify", e))?;
         }
         Ok(())
     }
 
-    /// Whether the receiving subscriber exists yet (the handshake before cycle 0).
+    /// Whether the receiving subscriber exists yet (the handshake before the run).
     pub fn connected(&self) -> bool {
         self.service.dynamic_config().number_of_subscribers() > 0
     }
 }
 
-/// The endpoint of one actor: its node, inputs and wake-up listener.
+/// One input: a subscriber and the service's name (for errors).
+#[derive(Debug)]
+pub struct Input<S: Service> {
+    subscriber: Subscriber<S, Packet, ()>,
+    pub name: String,
+}
+
+impl<S: Service> Input<S> {
+    /// The next waiting packet, if any.
+    pub fn receive(&self) -> Result<Option<Packet>, RunError> {
+        Ok(self
+            .subscriber
+            .receive()
+            .map_err(|e| RunError::transport("receive", e))?
+            .map(|sample| *sample))
+    }
+
+    /// Hand every waiting packet to `handle`; returns how many there were.
+    pub fn drain(
+        &self,
+        mut handle: impl FnMut(&Packet) -> Result<(), RunError>,
+    ) -> Result<usize, RunError> {
+        let mut count = 0;
+        while let Some(sample) = self
+            .subscriber
+            .receive()
+            .map_err(|e| RunError::transport("receive", e))?
+        {
+            handle(&sample)?;
+            count += 1;
+        }
+        Ok(count)
+    }
+}
+
+/// The endpoint of one actor: its node and its wake-up listener.
 #[derive(Debug)]
 pub struct Ports<S: Service> {
     pub node: Node<S>,
     wake: bool,
-    inputs: Vec<Subscriber<S, Packet, ()>>,
     listener: Listener<S>,
 }
 
-/// Queue depth of every service: far more than one cycle puts on a link.
+/// Queue depth of a service: far more than one grant puts on a link.
 const BUFFER: usize = 64;
+
+/// Queue depth of a report service: the end-of-run statistics come in one burst.
+const REPORT_BUFFER: usize = 512;
 
 impl<S: Service> Ports<S> {
     /// A node for actor `name`, listening on its wake-up event.
@@ -129,7 +187,7 @@ impl<S: Service> Ports<S> {
         Self::with_signals(isolation, name, SignalHandlingMode::Disabled)
     }
 
-    /// A node that takes over SIGINT and SIGTERM (the plant's: it ends the run cleanly and
+    /// A node that takes over SIGINT and SIGTERM (the engine's: it ends the run cleanly and
     /// finishes the log; see [`termination_requested`]).
     pub fn with_signals(
         isolation: &Isolation,
@@ -149,58 +207,51 @@ impl<S: Service> Ports<S> {
         Ok(Ports {
             node,
             wake: isolation.wake,
-            inputs: Vec::new(),
             listener,
         })
     }
 
     /// Subscribe to `service`.
-    pub fn listen(&mut self, service: &str) -> Result<(), RunError> {
-        let sub = pubsub_service(&self.node, service, subscribers_of(service))?
+    pub fn listen(&self, service: &str, qos: Qos) -> Result<Input<S>, RunError> {
+        let subscriber = pubsub_service(&self.node, service, qos)?
             .subscriber_builder()
             .create()
             .map_err(|e| RunError::transport(&format!("subscriber {service}"), e))?;
-        self.inputs.push(sub);
-        Ok(())
-    }
-
-    /// Publish on `service`, waking actor `receiver`.
-    pub fn outlet(&self, service: &str, receiver: &str) -> Result<Outlet<S>, RunError> {
-        let factory = pubsub_service(&self.node, service, subscribers_of(service))?;
-        let publisher = factory
-            .publisher_builder()
-            .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .create()
-            .map_err(|e| RunError::transport(&format!("publisher {service}"), e))?;
-        let notifier = event_service(&self.node, &wake_name(receiver))?
-            .notifier_builder()
-            .create()
-            .map_err(|e| RunError::transport("notifier", e))?;
-        Ok(Outlet {
-            service: factory,
-            publisher,
-            notifier,
-            wake: self.wake,
+        Ok(Input {
+            subscriber,
             name: service.to_string(),
         })
     }
 
-    /// Hand every waiting packet to `handle`; returns how many there were.
-    pub fn drain(
-        &self,
-        mut handle: impl FnMut(&Packet) -> Result<(), RunError>,
-    ) -> Result<usize, RunError> {
-        let mut count = 0;
-        for input in &self.inputs {
-            while let Some(sample) = input
-                .receive()
-                .map_err(|e| RunError::transport("receive", e))?
-            {
-                handle(&sample)?;
-                count += 1;
-            }
-        }
-        Ok(count)
+    /// Publish on `service`, whose receiver is actor `receiver`.
+    pub fn outlet(&self, service: &str, receiver: &str, qos: Qos) -> Result<Outlet<S>, RunError> {
+        let factory = pubsub_service(&self.node, service, qos)?;
+        let strategy = match qos {
+            Qos::Report => BackpressureStrategy::RetryUntilDelivered,
+            _ => BackpressureStrategy::DiscardData,
+        };
+        let publisher = factory
+            .publisher_builder()
+            .backpressure_strategy(strategy)
+            .create()
+            .map_err(|e| RunError::transport(&format!("publisher {service}"), e))?;
+        let wakes = self.wake && matches!(qos, Qos::Report | Qos::Grant);
+        let notifier = if wakes {
+            Some(
+                event_service(&self.node, &wake_name(receiver))?
+                    .notifier_builder()
+                    .create()
+                    .map_err(|e| RunError::transport("notifier", e))?,
+            )
+        } else {
+            None
+        };
+        Ok(Outlet {
+            service: factory,
+            publisher,
+            notifier,
+            name: service.to_string(),
+        })
     }
 
     /// Sleep until a wake-up arrives or `timeout` passes.
@@ -209,16 +260,6 @@ impl<S: Service> Ports<S> {
             .timed_wait(|_| {}, timeout)
             .map_err(|e| RunError::transport("wait", e))?;
         Ok(())
-    }
-}
-
-/// Every link direction and wire has exactly one subscriber; only the broadcast that stops
-/// a run has many. Sizing services tightly matters: delivery visits every subscriber slot.
-fn subscribers_of(service: &str) -> usize {
-    if service == crate::plan::Plan::control_service() {
-        64
-    } else {
-        1
     }
 }
 
@@ -235,19 +276,22 @@ fn service_name(name: &str) -> Result<ServiceName, RunError> {
     ServiceName::new(name).map_err(|e| RunError::transport(&format!("service name {name}"), e))
 }
 
-fn pubsub_service<S: Service>(
-    node: &Node<S>,
-    name: &str,
-    subscribers: usize,
-) -> Result<PubSub<S>, RunError> {
+/// Every service has one publisher and one subscriber. Sizing services tightly matters:
+/// delivery visits every subscriber slot.
+fn pubsub_service<S: Service>(node: &Node<S>, name: &str, qos: Qos) -> Result<PubSub<S>, RunError> {
+    let buffer = if qos == Qos::Report {
+        REPORT_BUFFER
+    } else {
+        BUFFER
+    };
     node.service_builder(&service_name(name)?)
         .publish_subscribe::<Packet>()
         .max_publishers(1)
-        .max_subscribers(subscribers)
-        .max_nodes(subscribers + 1)
-        .subscriber_max_buffer_size(BUFFER)
+        .max_subscribers(1)
+        .max_nodes(2)
+        .subscriber_max_buffer_size(buffer)
         .history_size(0)
-        .enable_safe_overflow(false)
+        .enable_safe_overflow(qos == Qos::Sense)
         .open_or_create()
         .map_err(|e| RunError::transport(&format!("service {name}"), e))
 }

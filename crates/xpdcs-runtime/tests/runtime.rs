@@ -1,5 +1,6 @@
-//! The runtime end to end: determinism across isolation modes, topology effects, late
-//! commands, concurrent runs, realtime pacing.
+//! The emulation end to end: determinism across isolation modes, agreement with the static
+//! model where its assumptions hold, what happens where they do not (overload, deadlock),
+//! topology and link-rate effects, concurrent runs, realtime pacing.
 
 use std::path::{Path, PathBuf};
 
@@ -17,30 +18,30 @@ fn experiment(law: LawName) -> Experiment {
     Experiment::load(&repo("configs/fig4.toml"), None, Some(law)).unwrap_or_else(|e| panic!("{e}"))
 }
 
-fn run_file(
-    topology: &Path,
-    experiment: &Experiment,
-    isolation: IsolationMode,
-    duration_s: f64,
-) -> RunOutcome {
+fn options(isolation: IsolationMode, duration_s: f64) -> RunOptions {
+    RunOptions {
+        duration_s: Some(duration_s),
+        ..RunOptions::new(isolation)
+    }
+}
+
+fn run_file(topology: &Path, experiment: &Experiment, options: RunOptions) -> RunOutcome {
     let t = Topology::load(topology).unwrap_or_else(|e| panic!("{e}"));
     let names: Vec<&str> = experiment.robot.joint_names().collect();
     let bound = t.bind(&names).unwrap();
-    let progress = xpdcs_runtime::run::Progress::default();
+    let progress = xpdcs_runtime::Progress::default();
     let options = RunOptions {
-        isolation,
-        pacing: Pacing::Fast,
-        duration_s: Some(duration_s),
-        log: None,
-        launcher: None,
         progress: Some(progress.clone()),
+        ..options
     };
     let outcome = xpdcs_runtime::run(bound, experiment, options).unwrap_or_else(|e| panic!("{e}"));
-    // A progress display sees every cycle, the last one included.
-    assert_eq!(
-        progress.load(std::sync::atomic::Ordering::Relaxed),
-        outcome.plan.cycles
-    );
+    if outcome.summary.deadlock.is_none() {
+        // A progress display sees every cycle, the last one included.
+        assert_eq!(
+            progress.load(std::sync::atomic::Ordering::Relaxed),
+            outcome.plan.cycles
+        );
+    }
     outcome
 }
 
@@ -53,9 +54,22 @@ fn run(
     run_file(
         &repo(&format!("topologies/{topology}.toml")),
         experiment,
-        isolation,
-        duration_s,
+        options(isolation, duration_s),
     )
+}
+
+/// A shipped topology with some of its keys replaced, written to a file of its own.
+fn variant(from: &str, name: &str, replace: &[(&str, &str)]) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("xpdcs-runtime-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut text = std::fs::read_to_string(repo(&format!("topologies/{from}.toml"))).unwrap();
+    for (a, b) in replace {
+        assert!(text.contains(a), "{from} has no '{a}'");
+        text = text.replace(a, b);
+    }
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path
 }
 
 fn bits(v: &[f64]) -> Vec<u64> {
@@ -78,8 +92,106 @@ fn trajectories_are_bit_identical_across_modes_and_repeats() {
         "inline and thread runs differ"
     );
     assert!(bits(&a.record.commanded) == bits(&c.record.commanded));
+    assert_eq!(
+        a.record.apply_delay_ns, c.record.apply_delay_ns,
+        "event times"
+    );
     // The arm really moved under the controller: this compares real trajectories.
     assert!(a.record.true_q.iter().any(|q| q.abs() > 0.5));
+}
+
+/// For every shipped topology whose cycle fits in its period, the emulation repeats the
+/// static model's cycle exactly: every message's latency and every command's application
+/// time equal `check`'s to the nanosecond.
+#[test]
+fn the_emulation_repeats_the_static_model_where_its_cycle_fits() {
+    let mut checked = 0;
+    for entry in std::fs::read_dir(repo("topologies")).unwrap() {
+        let path = entry.unwrap().path();
+        let t = Topology::load(&path).unwrap();
+        if t.joints.unwrap_or(2) != 2 {
+            continue; // the experiment's arm has two joints
+        }
+        let split = t.adaptation().is_some();
+        let e = experiment(if split { LawName::Anlct } else { LawName::Nlct });
+        let out = run_file(&path, &e, options(IsolationMode::Inline, 0.25));
+        let s = &out.summary;
+        if !s.predicted_fits {
+            continue;
+        }
+        checked += 1;
+        let name = path.display();
+        assert!(s.deadlock.is_none(), "{name}");
+        for c in &s.channels {
+            for (what, got) in [("p50", c.emulated_p50_s), ("max", c.emulated_max_s)] {
+                assert!(
+                    (got - c.predicted_s).abs() <= 1e-9,
+                    "{name} {}: emulated {what} {got} vs predicted {}",
+                    c.channel,
+                    c.predicted_s
+                );
+            }
+            assert!(
+                c.messages >= 199,
+                "{name} {}: {} messages",
+                c.channel,
+                c.messages
+            );
+        }
+        for (j, delays) in out.record.apply_delay_ns.iter().enumerate() {
+            let predicted = out.plan.predicted.apply_ns[j];
+            assert!(delays.len() >= 199, "{name}");
+            assert!(
+                delays.iter().all(|d| d.abs_diff(predicted) <= 1),
+                "{name} joint {j}: predicted {predicted} ns, emulated {:?}",
+                &delays[..4]
+            );
+        }
+        assert_eq!(s.late_commands, 0, "{name}");
+        assert_eq!(s.achieved_rate_hz, s.rate_hz, "{name}");
+    }
+    assert!(checked >= 5, "only {checked} topologies fit");
+}
+
+#[test]
+fn topologies_and_link_rates_change_the_trajectory() {
+    let e = experiment(LawName::Nlct);
+    let star = run("star", &e, IsolationMode::Inline, 4.0);
+    let chain = run("chain", &e, IsolationMode::Inline, 4.0);
+    assert_ne!(
+        star.summary.trajectory_fnv1a,
+        chain.summary.trajectory_fnv1a
+    );
+    // NLCT's settled error on the elbow (the RMS of the second half) grows as the links slow.
+    let settled = |o: &RunOutcome| {
+        let q = &o.record.true_q;
+        let half = q.len() / 4;
+        let period = o.plan.period();
+        let mut sum = 0.0;
+        let mut setpoints = vec![xpdcs_control::Setpoint::default(); 2];
+        for k in half..q.len() / 2 {
+            e.reference.sample(k as f64 * period, &mut setpoints);
+            sum += (q[2 * k + 1] - setpoints[1].position).powi(2);
+        }
+        (sum / (q.len() / 2 - half) as f64).sqrt()
+    };
+    let mut last = (String::new(), 0.0);
+    for mbps in ["20.0", "10.0", "5.0"] {
+        let path = variant(
+            "star",
+            &format!("star-{mbps}"),
+            &[("link_mbps = 20.0", &format!("link_mbps = {mbps}"))],
+        );
+        let out = run_file(&path, &e, options(IsolationMode::Inline, 4.0));
+        let error = settled(&out);
+        assert_ne!(out.summary.trajectory_fnv1a, last.0, "{mbps} Mbit/s");
+        assert!(
+            error > last.1,
+            "elbow settled RMS at {mbps} Mbit/s: {error:e}, faster link {:e}",
+            last.1
+        );
+        last = (out.summary.trajectory_fnv1a.clone(), error);
+    }
 }
 
 #[test]
@@ -87,64 +199,142 @@ fn every_message_arrives_and_is_counted() {
     let e = experiment(LawName::Nlct);
     let out = run("chain", &e, IsolationMode::Inline, 1.0);
     for c in &out.summary.channels {
-        assert_eq!(
-            c.messages, 800,
-            "{}: every cycle's message, none lost",
-            c.channel
+        assert!(
+            c.messages >= 799,
+            "{}: {} of 800 messages",
+            c.channel,
+            c.messages
         );
+        assert_eq!(c.overwritten, 0);
     }
-    // act0 forwards act1's state and torque every cycle.
-    assert_eq!(out.reports.iter().map(|r| r.forwarded).sum::<u64>(), 1600);
-}
-
-#[test]
-fn the_far_joint_of_a_chain_has_the_longer_modeled_latency() {
-    let e = experiment(LawName::Nlct);
-    let star = run("star", &e, IsolationMode::Inline, 0.5).summary;
-    let chain = run("chain", &e, IsolationMode::Inline, 0.5).summary;
-    let latency = |s: &xpdcs_runtime::Summary, c: &str| {
-        s.channels
+    let link = |name: &str| {
+        out.summary
+            .links
             .iter()
-            .find(|x| x.channel == c)
+            .find(|l| l.link == name)
             .unwrap()
-            .modeled_s
+            .messages
     };
-    assert!(latency(&chain, "state1") > latency(&star, "state1"));
-    assert!(latency(&chain, "torque1") > latency(&star, "torque1"));
+    // act0 relays act1's state to the controller and the controller's torque to act1.
+    assert_eq!(link("act0->ctrl"), 1600);
+    assert_eq!(link("act1->act0"), 800);
+    assert!(link("ctrl->act0") >= 1599);
 }
 
-/// A network at 4 kHz on 1 Mbit/s links: the star just meets its 250 us period, the chain
-/// does not, so its commands land a cycle late and it tracks worse with the same law.
+/// Commands faster than the network: at 20 kHz the star's controller needs longer than a
+/// period to compute NLCT on its T800. The run ends normally at a lower rate, and the
+/// protocols differ: `sync` blocks the samplers, `buffered` queues up to its depth,
+/// `latest` drops what is stale.
 #[test]
-fn a_network_slower_than_its_period_shows_late_commands_and_worse_tracking() {
-    let dir = std::env::temp_dir().join(format!("xpdcs-slow-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let slow = |from: &str| {
-        let text = std::fs::read_to_string(repo(&format!("topologies/{from}.toml")))
-            .unwrap()
-            .replace("rate_hz = 800.0", "rate_hz = 4000.0")
-            .replace("link_mbps = 20.0", "link_mbps = 1.0");
-        let path = dir.join(format!("{from}.toml"));
-        std::fs::write(&path, text).unwrap();
-        path
-    };
+fn an_overloaded_controller_falls_behind_as_its_protocol_says() {
     let e = experiment(LawName::Nlct);
-    let star = run_file(&slow("star"), &e, IsolationMode::Inline, 2.0).summary;
-    let chain = run_file(&slow("chain"), &e, IsolationMode::Inline, 2.0).summary;
-    std::fs::remove_dir_all(&dir).ok();
-    assert_eq!(star.late_commands, 0, "star slack {} s", star.slack_s);
+    let overloaded = |channel: &str| {
+        let path = variant(
+            "star",
+            &format!("star-20k-{}", channel.split('\n').next().unwrap()),
+            &[
+                ("rate_hz = 800.0", "rate_hz = 20000.0"),
+                ("channel = \"sync\"", channel),
+            ],
+        );
+        run_file(&path, &e, options(IsolationMode::Inline, 0.2)).summary
+    };
+    let sync = overloaded("channel = \"sync\"");
+    let buffered = overloaded("channel = \"buffered\"\ndepth = 4");
+    let latest = overloaded("channel = \"latest\"");
+    let state0 = |s: &xpdcs_runtime::Summary| s.channels[0].clone();
+    for s in [&sync, &buffered, &latest] {
+        assert!(s.deadlock.is_none());
+        assert!(!s.predicted_fits);
+        assert!(
+            s.achieved_rate_hz < 0.8 * s.rate_hz && s.achieved_rate_hz > 0.5 * s.rate_hz,
+            "{} of {} Hz",
+            s.achieved_rate_hz,
+            s.rate_hz
+        );
+        assert!(s.unused_samples > 0 && s.late_commands > 0);
+    }
+    let (sy, bu, la) = (state0(&sync), state0(&buffered), state0(&latest));
+    assert!(sy.emulated_p50_s != bu.emulated_p50_s && bu.emulated_p50_s != la.emulated_p50_s);
+    // A controller cycle is about 77 us. sync: a sampler blocks until the controller takes
+    // its state; latest: the controller takes the newest. Both stay within two cycles.
+    for s in [&sy, &la] {
+        assert!(s.emulated_max_s < 2.0 * 77e-6, "{s:?}");
+    }
+    assert!(sync.skipped_samples > 0 && latest.skipped_samples == 0);
+    assert!(la.overwritten > 0 && sy.overwritten == 0);
+    // buffered: the queue fills to its depth, so a state waits for about four cycles.
     assert!(
-        chain.slack_s < 0.0 && chain.late_commands > 0,
-        "chain slack {} s, {} late",
-        chain.slack_s,
-        chain.late_commands
+        bu.emulated_p50_s > 3.0 * 77e-6 && bu.emulated_max_s < 5.0 * 77e-6,
+        "{bu:?}"
     );
-    assert!(
-        chain.joints[1].rms > star.joints[1].rms,
-        "elbow RMS chain {} vs star {}",
-        chain.joints[1].rms,
-        star.joints[1].rms
+}
+
+#[test]
+fn an_overloaded_sync_network_is_identical_in_every_mode() {
+    let e = experiment(LawName::Nlct);
+    let path = variant(
+        "chain",
+        "chain-20k",
+        &[("rate_hz = 800.0", "rate_hz = 20000.0")],
     );
+    let runs: Vec<RunOutcome> = [IsolationMode::Inline, IsolationMode::Thread]
+        .into_iter()
+        .map(|m| run_file(&path, &e, options(m, 0.1)))
+        .collect();
+    assert!(runs[0].summary.skipped_samples > 0, "the samplers block");
+    assert_eq!(
+        runs[0].summary.trajectory_fnv1a,
+        runs[1].summary.trajectory_fnv1a
+    );
+    assert_eq!(runs[0].record.apply_delay_ns, runs[1].record.apply_delay_ns);
+    // The emulated figures are equal; the wall-clock ones are the host's and differ.
+    let emulated = |o: &RunOutcome| {
+        o.summary
+            .channels
+            .iter()
+            .map(|c| {
+                (
+                    c.messages,
+                    c.overwritten,
+                    c.emulated_p50_s,
+                    c.emulated_p99_s,
+                    c.emulated_max_s,
+                )
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(emulated(&runs[0]), emulated(&runs[1]));
+}
+
+#[test]
+fn a_deadlock_is_detected_and_its_cycle_named() {
+    let e = experiment(LawName::Nlct);
+    for mode in [IsolationMode::Inline, IsolationMode::Thread] {
+        let out = run("chain-seq-deadlock", &e, mode, 10.0);
+        let d = out.summary.deadlock.expect("the network deadlocks");
+        assert_eq!(d.cycle, 1, "{d:?}");
+        let waits: Vec<String> = d
+            .waits
+            .iter()
+            .map(|w| {
+                format!(
+                    "{}.{} -> {} on {}",
+                    w.node, w.process, w.waits_for, w.channel
+                )
+            })
+            .collect();
+        assert_eq!(
+            waits,
+            [
+                "ctrl.control -> near.forward(far->near) on state0",
+                "near.forward(far->near) -> near.sampler on link near->ctrl (behind another message)",
+                "near.sampler -> ctrl.control on state1",
+            ],
+            "{mode:?}"
+        );
+        assert_eq!(out.summary.commands_applied, 0);
+    }
 }
 
 #[test]
@@ -172,17 +362,14 @@ fn concurrent_runs_do_not_see_each_other() {
 #[test]
 fn realtime_pacing_reports_jitter_and_overruns() {
     let e = experiment(LawName::Nlct);
-    let t = Topology::load(&repo("topologies/star.toml")).unwrap();
-    let names: Vec<&str> = e.robot.joint_names().collect();
-    let options = RunOptions {
-        isolation: IsolationMode::Inline,
-        pacing: Pacing::Realtime,
-        duration_s: Some(2.0),
-        log: None,
-        launcher: None,
-        progress: None,
-    };
-    let out = xpdcs_runtime::run(t.bind(&names).unwrap(), &e, options).unwrap();
+    let out = run_file(
+        &repo("topologies/star.toml"),
+        &e,
+        RunOptions {
+            pacing: Pacing::Realtime,
+            ..options(IsolationMode::Inline, 2.0)
+        },
+    );
     let s = &out.summary;
     assert_eq!(
         out.record.jitter_ns.len(),
@@ -220,43 +407,66 @@ fn a_run_leaves_no_files_behind() {
     assert_eq!(left, 0, "files under the run's prefix remain in /dev/shm");
 }
 
-/// A split controller (control law on one node, ANLCT's adaptation on another, estimates
-/// exchanged each cycle) computes cycle k with the estimates of cycle k - 1: exactly what a
-/// single node's ANLCT uses, so its trajectory equals the star's bit for bit.
+/// A split controller (control law on one node, ANLCT's adaptation on another) computes
+/// cycle k with the estimates of cycle k - 1: what one node's ANLCT uses. The exchange costs
+/// time, so the commands land at other instants than on the star; a law other than ANLCT
+/// is refused before anything runs.
 #[test]
-fn the_split_controller_reproduces_single_node_anlct() {
+fn the_split_controller_runs_anlct_and_refuses_other_laws() {
     let e = experiment(LawName::Anlct);
-    let star = run("star", &e, IsolationMode::Inline, 2.0);
-    for mode in [IsolationMode::Inline, IsolationMode::Thread] {
-        let split = run("split-controller", &e, mode, 2.0);
-        assert_eq!(
-            split.summary.trajectory_fnv1a, star.summary.trajectory_fnv1a,
-            "{mode:?}"
-        );
-        let estimates = split
-            .summary
-            .channels
-            .iter()
-            .find(|c| c.channel == "estimates")
-            .unwrap();
-        // The last cycle's estimates may still be in flight when the run stops.
-        assert!(
-            estimates.messages >= 1599,
-            "{} estimate messages",
-            estimates.messages
-        );
+    let star = run("star", &e, IsolationMode::Inline, 1.0);
+    let split = run("split-controller", &e, IsolationMode::Inline, 1.0);
+    let thread = run("split-controller", &e, IsolationMode::Thread, 1.0);
+    assert_eq!(
+        split.summary.trajectory_fnv1a,
+        thread.summary.trajectory_fnv1a
+    );
+    // The adaptation moved off the controller: its commands land earlier.
+    assert!(split.plan.predicted.apply_ns[0] < star.plan.predicted.apply_ns[0]);
+    let estimates = split
+        .summary
+        .channels
+        .iter()
+        .find(|c| c.channel == "estimates")
+        .unwrap();
+    assert!(
+        estimates.messages >= 799,
+        "{} estimate messages",
+        estimates.messages
+    );
+    // ANLCT tracks as well split as on one node (its estimates lag by the same cycle).
+    for j in 0..2 {
+        let (a, b) = (star.summary.joints[j].rms, split.summary.joints[j].rms);
+        assert!((a - b).abs() < 0.01 * a, "joint {j}: star {a}, split {b}");
     }
     let pd = experiment(LawName::Pd);
     let t = Topology::load(&repo("topologies/split-controller.toml")).unwrap();
     let names: Vec<&str> = pd.robot.joint_names().collect();
-    let options = RunOptions {
-        isolation: IsolationMode::Inline,
-        pacing: Pacing::Fast,
-        duration_s: Some(0.1),
-        log: None,
-        launcher: None,
-        progress: None,
-    };
-    let err = xpdcs_runtime::run(t.bind(&names).unwrap(), &pd, options).unwrap_err();
-    assert!(err.to_string().contains("use --controller anlct"), "{err}");
+    let err = xpdcs_runtime::run(
+        t.bind(&names).unwrap(),
+        &pd,
+        options(IsolationMode::Inline, 0.1),
+    )
+    .unwrap_err();
+    assert!(
+        err.is_input() && err.to_string().contains("use --controller anlct"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_run_without_a_sample_is_refused() {
+    let e = experiment(LawName::Pd);
+    let t = Topology::load(&repo("topologies/star.toml")).unwrap();
+    let names: Vec<&str> = e.robot.joint_names().collect();
+    let err = xpdcs_runtime::run(
+        t.bind(&names).unwrap(),
+        &e,
+        options(IsolationMode::Inline, 1e-9),
+    )
+    .unwrap_err();
+    assert!(
+        err.is_input() && err.to_string().contains("no sample"),
+        "{err}"
+    );
 }

@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use xpdcs_control::Setpoint;
-use xpdcs_runtime::run::Progress;
+use xpdcs_runtime::Progress;
 use xpdcs_runtime::{IsolationMode, Pacing, RunOptions, Summary};
 
 use crate::grid::{Cell, Grid};

@@ -33,10 +33,15 @@ pub fn csv(grid: &Grid, results: &[Result<CellResult, String>]) -> String {
                 j.l2_paper, j.rms, j.max_abs, settled
             );
         }
+        // The static model has no slack for a cycle that deadlocks: an empty field.
+        let slack = r
+            .summary
+            .slack_s
+            .map_or(String::new(), |v| format!("{v:e}"));
         let _ = writeln!(
             s,
-            ",{},{:e},{}",
-            r.summary.late_commands, r.summary.slack_s, r.summary.trajectory_fnv1a
+            ",{},{slack},{}",
+            r.summary.late_commands, r.summary.trajectory_fnv1a
         );
     }
     s

@@ -10,16 +10,18 @@
 //! println!("slack {:.1} us", timing.slack() * 1e6);
 //! ```
 
+pub mod cpu;
 mod model;
 mod processor;
 pub mod routes;
 pub mod timing;
 
 pub use model::{
-    BoundTopology, ChannelPolicy, Endpoint, Exchange, JointRef, Link, LinkId, Node, NodeId,
-    PORTS_PER_NODE, Protocol, Role, Topology,
+    ACK_BITS, BoundTopology, ChannelPolicy, Endpoint, Exchange, JointRef, Link, LinkId, Node,
+    NodeId, PORTS_PER_NODE, Protocol, Role, Topology,
 };
 pub use processor::Processor;
 pub use routes::{Channel, Hop, Route};
 pub use timing::{CycleTiming, MessageTiming, Workload};
+pub use xpdcs_time::{self as time, Clock, NEVER, Ns};
 pub use xpdcs_toml::ConfigError;

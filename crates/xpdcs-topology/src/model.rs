@@ -32,6 +32,10 @@ use serde::Deserialize;
 use xpdcs_toml::{ConfigError, Source, Spanned, span_of, unspanned};
 
 use crate::processor::Processor;
+use xpdcs_time::{Clock, Ns, at_least_one, ns};
+
+/// Bits of a T800 link acknowledge packet.
+pub const ACK_BITS: f64 = 2.0;
 
 /// An INMOS T800 has four links.
 pub const PORTS_PER_NODE: usize = 4;
@@ -157,6 +161,20 @@ pub struct Link {
 }
 
 impl Link {
+    /// Time for `bytes` to cross this link, ns: each byte is an 11-bit data packet answered
+    /// by a 2-bit acknowledge ([`crate::timing::BITS_PER_BYTE`] bit times). Never zero.
+    pub fn transfer_ns(&self, bytes: usize) -> Ns {
+        at_least_one(ns(
+            bytes as f64 * crate::timing::BITS_PER_BYTE / (self.mbps * 1e6)
+        ))
+    }
+
+    /// Time for a receiver's readiness to reach the sender, ns: one 2-bit acknowledge.
+    /// Never zero: it is the lookahead of a credit between two transputers.
+    pub fn ack_ns(&self) -> Ns {
+        at_least_one(ns(ACK_BITS / (self.mbps * 1e6)))
+    }
+
     /// The other end, seen from `node`.
     pub fn peer(&self, node: NodeId) -> Endpoint {
         if self.a.node == node { self.b } else { self.a }
@@ -180,6 +198,11 @@ pub struct Topology {
 impl Topology {
     pub fn period(&self) -> f64 {
         1.0 / self.rate_hz
+    }
+
+    /// The network's sampling clock (every transputer's timer).
+    pub fn clock(&self) -> Clock {
+        Clock::new(self.rate_hz)
     }
 
     pub fn node_id(&self, name: &str) -> Option<NodeId> {

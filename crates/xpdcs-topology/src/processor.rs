@@ -8,6 +8,8 @@
 //! send) about 100 cycles, 5 us; an actuator's sampling (encoder read and velocity filter)
 //! 10 us and its torque output (saturation and DAC write) 5 us. All scale with the clock.
 
+use xpdcs_time::{Ns, at_least_one, ns};
+
 /// The timing model of one node's CPU.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Processor {
@@ -64,5 +66,32 @@ impl Processor {
     /// Time to execute `flops` operations, s.
     pub fn compute_s(&self, flops: u64) -> f64 {
         flops as f64 / self.flops_per_s
+    }
+
+    /// [`Processor::compute_s`] in whole ns: what both the emulator and the static model charge.
+    pub fn compute_ns(&self, flops: u64) -> Ns {
+        ns(self.compute_s(flops))
+    }
+
+    /// CPU time to start one message (an `in` or an `out`), ns.
+    pub fn startup_ns(&self) -> Ns {
+        at_least_one(ns(self.message_startup_s))
+    }
+
+    /// CPU time to forward one message (receive, look up the route, send), ns.
+    pub fn forward_ns(&self) -> Ns {
+        at_least_one(ns(self.forward_s))
+    }
+
+    /// An actuator's sampling time, ns: never zero, it is the plant's lookahead to the
+    /// actuator (the state of t_k is needed only once sampling is done).
+    pub fn sample_ns(&self) -> Ns {
+        at_least_one(ns(self.sample_s))
+    }
+
+    /// An actuator's time to drive its motor, ns: never zero, it is the actuator's
+    /// lookahead to the plant.
+    pub fn apply_ns(&self) -> Ns {
+        at_least_one(ns(self.apply_s))
     }
 }

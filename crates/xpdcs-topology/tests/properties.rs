@@ -86,7 +86,10 @@ proptest! {
         let again = Topology::from_str(&text, Path::new("random.toml")).unwrap().bind(&names).unwrap().routes();
         prop_assert_eq!(&routes, &again);
         let timing = b.cycle_timing(&Workload { dof: actuators, control_flops: 500, adaptation_flops: 0, estimate_values: 0 });
-        prop_assert!(timing.apply.iter().all(|a| a.is_finite() && *a > 0.0));
+        // Parallel inputs over sync links never deadlock: inbound and outbound traffic each
+        // flow along shortest paths, away from or towards the controller.
+        prop_assert!(timing.stuck.is_empty(), "{:?}", timing.stuck);
+        prop_assert!(timing.apply_ns.iter().all(|a| *a != xpdcs_topology::NEVER && *a > 0));
     }
 
     #[test]

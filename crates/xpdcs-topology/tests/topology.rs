@@ -32,18 +32,22 @@ const NLCT_2DOF: Workload = Workload {
     estimate_values: 0,
 };
 
-const SHIPPED: [&str; 6] = [
-    "star.toml",
-    "chain.toml",
-    "ring.toml",
-    "star-host.toml",
-    "split-controller.toml",
-    "puma-tree.toml",
-];
+/// Every file in topologies/.
+fn shipped() -> Vec<String> {
+    let mut files: Vec<String> = std::fs::read_dir(repo("topologies"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|f| f.ends_with(".toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 6, "{files:?}");
+    files
+}
 
 #[test]
 fn every_shipped_topology_is_valid_and_timed() {
-    for file in SHIPPED {
+    for file in shipped() {
+        let file = file.as_str();
         let b = bound(file);
         let dof = b.actuators.len();
         let work = Workload {
@@ -53,16 +57,27 @@ fn every_shipped_topology_is_valid_and_timed() {
             estimate_values: 12,
         };
         let timing = b.cycle_timing(&work);
-        assert_eq!(timing.apply.len(), dof, "{file}");
-        assert!(timing.compute_end > timing.compute_start, "{file}");
+        assert_eq!(timing.apply_ns.len(), dof, "{file}");
+        if file == "chain-seq-deadlock.toml" {
+            assert!(!timing.stuck.is_empty(), "{file} deadlocks by design");
+            continue;
+        }
+        assert!(timing.stuck.is_empty(), "{file}: {:?}", timing.stuck);
+        assert!(timing.compute_end_ns > timing.compute_start_ns, "{file}");
         for r in b.routes() {
             let m = timing.message(r.channel).unwrap();
             assert!(
-                m.arrived > m.sent && m.sent >= 0.0,
+                m.delivered_ns > m.arrived_ns && m.arrived_ns > m.sent_ns,
                 "{file}: {:?}",
                 r.channel
             );
             assert_eq!(m.hops.len(), r.hops.len(), "{file}");
+            // Hops follow each other and last the link's time for the message.
+            for pair in m.hops.windows(2) {
+                assert!(pair[1].start_ns >= pair[0].end_ns, "{file}");
+            }
+            let last = m.hops.last().unwrap();
+            assert_eq!(last.end_ns, m.arrived_ns, "{file}");
         }
     }
 }
@@ -70,7 +85,8 @@ fn every_shipped_topology_is_valid_and_timed() {
 /// The star at 20 Mbit/s, by hand (processor figures in processor.rs, T800 at 20 MHz):
 /// - each actuator samples for 10 us and starts its send (1.5 us): sent at 11.5 us;
 /// - 8 bytes x 13 bits / 20 Mbit/s = 5.2 us on its own link: both states arrive at 16.7 us;
-/// - the controller receives them one after the other (1.5 us each): 18.2, 19.7 us;
+/// - the controller receives them one after the other (1.5 us each): 18.2, 19.7 us, so
+///   the states' latencies (output to input) are 6.7 and 8.2 us;
 /// - 94 flops / 1.5 Mflop/s = 62.667 us of compute: 19.7 .. 82.367 us;
 /// - torque 0: start-up to 83.867, 4 bytes = 2.6 us on the wire, arrives 86.467; the
 ///   actuator receives (1.5) and drives the motor (5): applied at 92.967 us;
@@ -79,42 +95,45 @@ fn every_shipped_topology_is_valid_and_timed() {
 #[test]
 fn star_timing_matches_the_hand_calculation() {
     let timing = bound("star.toml").cycle_timing(&NLCT_2DOF);
-    let close = |got: f64, want_us: f64| (got * 1e6 - want_us).abs() < 1e-6;
     let s0 = timing.message(Channel::State(0)).unwrap();
-    assert!(close(s0.sent, 11.5) && close(s0.arrived, 16.7), "{s0:?}");
-    assert!(
-        close(timing.compute_start, 19.7),
-        "{}",
-        timing.compute_start
+    assert_eq!(
+        (s0.sent_ns, s0.arrived_ns, s0.delivered_ns),
+        (11_500, 16_700, 18_200)
     );
-    assert!(
-        close(timing.compute_end, 19.7 + 94.0 / 1.5),
-        "{}",
-        timing.compute_end
-    );
+    let s1 = timing.message(Channel::State(1)).unwrap();
+    assert_eq!(s1.latency_ns(), 8_200);
+    assert_eq!(timing.compute_start_ns, 19_700);
+    assert_eq!(timing.compute_end_ns, 19_700 + 62_667);
     let t0 = timing.message(Channel::Torque(0)).unwrap();
-    assert!(
-        close(t0.sent, 83.866_666_67) && close(t0.arrived, 86.466_666_67),
-        "{t0:?}"
-    );
-    assert!(close(timing.apply[0], 92.966_666_67), "{:?}", timing.apply);
-    assert!(close(timing.apply[1], 94.466_666_67), "{:?}", timing.apply);
-    assert!(
-        close(timing.slack(), 1250.0 - 94.466_666_67),
-        "{}",
-        timing.slack()
-    );
+    assert_eq!((t0.sent_ns, t0.arrived_ns), (83_867, 86_467));
+    assert_eq!(timing.apply_ns, [92_967, 94_467]);
+    assert!((timing.slack() * 1e9 - 1_155_533.0).abs() < 1e-3);
+    assert!(timing.fits());
 }
 
 #[test]
 fn the_far_joint_of_a_chain_waits_longer_than_on_the_star() {
     let star = bound("star.toml").cycle_timing(&NLCT_2DOF);
     let chain = bound("chain.toml").cycle_timing(&NLCT_2DOF);
-    let latency = |t: &xpdcs_topology::CycleTiming, c| t.message(c).unwrap().latency();
+    let latency = |t: &xpdcs_topology::CycleTiming, c| t.message(c).unwrap().latency_ns();
     assert!(latency(&chain, Channel::State(1)) > latency(&star, Channel::State(1)));
-    // State 1 crosses two links and waits for act0's CPU to forward it: 5.2 + 5 + 5.2 us.
-    assert!((latency(&chain, Channel::State(1)) * 1e6 - 15.4).abs() < 1e-6);
+    // State 1 crosses two links (5.2 us each), waits for act0's CPU to forward it (5 us),
+    // and the controller receives it (1.5 us): 16.9 us from its output to its input.
+    assert_eq!(latency(&chain, Channel::State(1)), 16_900);
     assert!(chain.slack() < star.slack());
+}
+
+/// act0 forwards torque 1 while it drives its own motor: both are high priority, so the
+/// forward waits for the drive (a T800 never deschedules a high-priority process).
+#[test]
+fn a_forwarder_waits_for_the_high_priority_work_before_it() {
+    let chain = bound("chain.toml").cycle_timing(&NLCT_2DOF);
+    let t1 = chain.message(Channel::Torque(1)).unwrap();
+    // torque 1 reaches act0 at 97.767 us; act0 drives its motor until 101.667 us, then
+    // forwards (5 us) and sends it on: its second hop starts at 106.667 us.
+    assert_eq!(t1.hops[0].end_ns, 97_767);
+    assert_eq!(chain.apply_ns[0], 101_667);
+    assert_eq!(t1.hops[1].start_ns, 106_667);
 }
 
 #[test]
@@ -166,10 +185,10 @@ fn puma_tree_reaches_six_actuators_through_two_routers() {
         timing.message(Channel::State(3)).unwrap(),
     );
     assert!(
-        s3.arrived > s2.arrived + 5.0e-6,
+        s3.arrived_ns > s2.arrived_ns + 5_000,
         "{} vs {}",
-        s3.arrived,
-        s2.arrived
+        s3.arrived_ns,
+        s2.arrived_ns
     );
 }
 
@@ -177,7 +196,7 @@ fn puma_tree_reaches_six_actuators_through_two_routers() {
 fn host_traffic_costs_the_controller_time() {
     let star = bound("star.toml").cycle_timing(&NLCT_2DOF);
     let host = bound("star-host.toml").cycle_timing(&NLCT_2DOF);
-    assert!(host.compute_start > star.compute_start);
+    assert!(host.compute_start_ns > star.compute_start_ns);
     assert!(
         host.message(Channel::HostLog).is_some() && host.message(Channel::HostReference).is_some()
     );
@@ -195,17 +214,14 @@ fn split_controller_moves_the_adaptation_off_the_controller() {
     let star = bound("star.toml").cycle_timing(&work);
     let split = bound("split-controller.toml").cycle_timing(&work);
     assert!(
-        split.compute_end < star.compute_end,
+        split.compute_end_ns < star.compute_end_ns,
         "the controller no longer runs eq. 7-8"
     );
-    let ready = split
-        .estimates_ready
-        .expect("a split controller returns estimates");
-    assert!(
-        ready > split.compute_start && ready < split.period,
-        "estimates at {ready}"
-    );
-    assert_eq!(split.message(Channel::Estimates).unwrap().bytes, 48);
+    // The estimates wait for the controller to loop back to its inputs, then cross.
+    let estimates = split.message(Channel::Estimates).unwrap();
+    assert_eq!(estimates.bytes, 48);
+    assert!(estimates.hops[0].start_ns > split.loop_ns);
+    assert!(split.fits(), "busy until {}", split.busy_until_ns);
 }
 
 fn with_protocol(file: &str, exchange: Exchange, channel: ChannelPolicy) -> BoundTopology {
@@ -218,11 +234,11 @@ fn with_protocol(file: &str, exchange: Exchange, channel: ChannelPolicy) -> Boun
 #[test]
 fn seq_exchange_serializes_what_par_overlaps() {
     let par =
-        with_protocol("chain.toml", Exchange::Par, ChannelPolicy::Sync).cycle_timing(&NLCT_2DOF);
+        with_protocol("star.toml", Exchange::Par, ChannelPolicy::Sync).cycle_timing(&NLCT_2DOF);
     let seq_sync =
-        with_protocol("chain.toml", Exchange::Seq, ChannelPolicy::Sync).cycle_timing(&NLCT_2DOF);
+        with_protocol("star.toml", Exchange::Seq, ChannelPolicy::Sync).cycle_timing(&NLCT_2DOF);
     let seq_buffered = with_protocol(
-        "chain.toml",
+        "star.toml",
         Exchange::Seq,
         ChannelPolicy::Buffered { depth: 2 },
     )
@@ -233,12 +249,38 @@ fn seq_exchange_serializes_what_par_overlaps() {
         seq_sync.slack(),
         par.slack()
     );
-    // With buffered channels the controller's sends do not wait for a rendezvous.
+    // Both states reach the controller at 16.7 us. Under seq/sync state 1 crosses only once
+    // the controller has taken state 0 and input state 1; a buffer accepts it at once.
+    let s1 = |t: &xpdcs_topology::CycleTiming| t.message(Channel::State(1)).unwrap().delivered_ns;
+    assert_eq!(s1(&par), 19_700);
+    assert_eq!(s1(&seq_sync), 18_200 + 100 + 5_200 + 1_500);
+    assert_eq!(s1(&seq_buffered), 19_700);
     assert!(seq_buffered.slack() > seq_sync.slack());
 }
 
 #[test]
-fn too_much_compute_misses_the_deadline() {
+fn head_of_line_blocking_deadlocks_the_reversed_chain() {
+    let timing = bound("chain-seq-deadlock.toml").cycle_timing(&NLCT_2DOF);
+    assert!(
+        timing.stuck.iter().any(|s| s.contains("state0")),
+        "{:?}",
+        timing.stuck
+    );
+    assert!(!timing.fits());
+    // Innocent changes free it: parallel inputs, or a buffer.
+    for (exchange, channel) in [
+        (Exchange::Par, ChannelPolicy::Sync),
+        (Exchange::Seq, ChannelPolicy::Buffered { depth: 1 }),
+        (Exchange::Seq, ChannelPolicy::Latest),
+    ] {
+        let t =
+            with_protocol("chain-seq-deadlock.toml", exchange, channel).cycle_timing(&NLCT_2DOF);
+        assert!(t.stuck.is_empty() && t.fits(), "{exchange:?} {channel:?}");
+    }
+}
+
+#[test]
+fn too_much_compute_does_not_fit() {
     let b = bound("puma-tree.toml");
     // ANLCT in regressor form on a T800-20: about 20 000 flops, 13 ms.
     let timing = b.cycle_timing(&Workload {
@@ -247,7 +289,7 @@ fn too_much_compute_misses_the_deadline() {
         adaptation_flops: 0,
         estimate_values: 0,
     });
-    assert!(timing.slack() < 0.0);
+    assert!(timing.slack() < 0.0 && !timing.fits());
 }
 
 #[test]

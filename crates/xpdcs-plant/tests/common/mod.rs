@@ -77,7 +77,7 @@ pub fn closed_loop(
             &mut tau,
         );
         for (j, t_j) in tau.iter().enumerate() {
-            plant.command(j, *t_j, t);
+            plant.command(j, *t_j);
         }
         plant.advance_period();
     }

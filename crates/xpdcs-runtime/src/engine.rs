@@ -1,0 +1,351 @@
+//! The one event loop of every run: which logical process may advance, how far, and when
+//! the run is over.
+//!
+//! Every message between logical processes has a strictly positive lookahead (a link
+//! transfer, an acknowledge, an actuator's sampling or drive time: [`Plan::lookahead`]), so:
+//!
+//! - **Sequential** (inline): always advance the LP with the earliest event (ties: lowest
+//!   LP), by exactly that instant. This is one global event queue ordered by (time, LP,
+//!   sequence): the reference.
+//! - **Conservative** (thread, process): every LP may advance to its horizon, the earliest
+//!   time any other LP could still affect it, min over j of (next_j + lookahead[j][i]); all
+//!   that may, do, in parallel, and report their next event and what they sent.
+//!
+//! Either way each LP handles its own events in the same order, so the runs are identical
+//! to the bit. Deadlock: every transputer's process blocked on a channel, no timer left.
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::Service;
+use xpdcs_log::Logger;
+use xpdcs_topology::{NEVER, Ns};
+
+use crate::error::{ErrorKind, RunError};
+use crate::node::Up;
+use crate::options::Pacing;
+use crate::packet::{Blocked, Done, Final};
+use crate::plan::{Lp, MAX_VALUES, PLANT, Plan};
+use crate::plant::PlantLp;
+use crate::summary::{Deadlock, Wait};
+
+/// Which logical processes advance in a round.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Schedule {
+    Sequential,
+    Conservative,
+}
+
+/// Where the transputers' log records go.
+pub(crate) struct Records<'a> {
+    logger: Option<&'a Logger>,
+    /// ANLCT's estimates being assembled from their parts.
+    estimates: Vec<f64>,
+}
+
+impl Records<'_> {
+    pub fn take(&mut self, up: Up) -> Result<(), RunError> {
+        let Some(log) = self.logger else {
+            return Ok(());
+        };
+        match up {
+            Up::Receipt(r) => log.message(&r).map_err(RunError::log),
+            Up::Estimates {
+                at,
+                tick,
+                part,
+                len,
+                values,
+            } => {
+                let from = part * MAX_VALUES;
+                let n = self.estimates.len();
+                if from + len > n {
+                    return Err(RunError::actor("estimates longer than the law's"));
+                }
+                self.estimates[from..from + len].copy_from_slice(&values[..len]);
+                if from + len == n {
+                    log.estimates(at, tick, &self.estimates)
+                        .map_err(RunError::log)?;
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+/// The transputers of a run, wherever they run.
+pub(crate) trait Network {
+    /// Let transputer `lp` handle its events before `horizon` (now, or once collected);
+    /// `mail`: something may have been sent to it since its last grant.
+    fn grant(
+        &mut self,
+        lp: Lp,
+        horizon: Ns,
+        mail: bool,
+        records: &mut Records,
+    ) -> Result<(), RunError>;
+    /// The reports of every grant since the last call, in any order.
+    fn collect(
+        &mut self,
+        reports: &mut Vec<(Lp, Done)>,
+        records: &mut Records,
+    ) -> Result<(), RunError>;
+    /// Stop every transputer; what each knows, by LP.
+    fn stop(&mut self, records: &mut Records) -> Result<Vec<(Lp, Final)>, RunError>;
+}
+
+/// How the loop ended.
+#[derive(Debug)]
+pub(crate) struct Ending {
+    pub deadlock: Option<Deadlock>,
+    pub finals: Vec<(Lp, Final)>,
+}
+
+/// Realtime pacing: sampling instants released at their deadlines in wall time.
+struct Pace {
+    start: Instant,
+    /// The next tick to release; nothing at or after it may happen yet.
+    next: u64,
+}
+
+impl Pace {
+    fn cap(&self, plan: &Plan) -> Ns {
+        plan.clock.tick_ns(self.next)
+    }
+
+    /// Everything before the next tick is done: wait for its deadline and release it.
+    fn release<S: Service>(&mut self, plan: &Plan, plant: &mut PlantLp<S>) {
+        let deadline = self.start + Duration::from_nanos(plan.clock.tick_ns(self.next));
+        let overran = self.next > 0 && Instant::now() > deadline;
+        let now = Instant::now();
+        if deadline > now {
+            std::thread::sleep(deadline - now);
+        }
+        let late = Instant::now()
+            .saturating_duration_since(deadline)
+            .as_nanos() as i64;
+        plant.release(late, overran);
+        self.next += 1;
+    }
+}
+
+/// Run the network from the first sample to the end of the run, or to a deadlock.
+pub(crate) fn run<S: Service>(
+    plan: &Plan,
+    plant: &mut PlantLp<S>,
+    net: &mut dyn Network,
+    schedule: Schedule,
+    pacing: Pacing,
+    logger: Option<&Logger>,
+) -> Result<Ending, RunError> {
+    let lps = plan.lps();
+    let mut records = Records {
+        logger,
+        estimates: vec![0.0; plan.workload.estimate_values],
+    };
+    let mut next = vec![0; lps];
+    let mut last = vec![0; lps];
+    let mut mail = vec![true; lps];
+    let mut grants: Vec<(Lp, Ns)> = Vec::with_capacity(lps);
+    let mut reports: Vec<(Lp, Done)> = Vec::with_capacity(lps);
+    let mut pace = (pacing == Pacing::Realtime).then(|| Pace {
+        start: Instant::now(),
+        next: 0,
+    });
+    let mut rounds: u64 = 0;
+    let result = loop {
+        rounds += 1;
+        if rounds.is_multiple_of(64) && crate::transport::termination_requested() {
+            break Err(interrupted(plan, plant.ticks()));
+        }
+        let limit = plan
+            .end_ns
+            .min(pace.as_ref().map_or(NEVER, |p| p.cap(plan)));
+        grants.clear();
+        match schedule {
+            Schedule::Sequential => {
+                let lp = (0..lps).min_by_key(|&i| (next[i], i)).expect("a plant");
+                if next[lp] < limit {
+                    grants.push((lp, next[lp] + 1));
+                }
+            }
+            Schedule::Conservative => {
+                for i in 0..lps {
+                    let horizon = (0..lps)
+                        .map(|j| next[j].saturating_add(plan.lookahead[j][i]))
+                        .min()
+                        .unwrap_or(NEVER)
+                        .min(limit);
+                    if next[i] < horizon {
+                        grants.push((i, horizon));
+                    }
+                }
+            }
+        }
+        if grants.is_empty() {
+            let earliest = next.iter().copied().min().unwrap_or(NEVER);
+            if earliest >= plan.end_ns {
+                break Ok(None);
+            }
+            match &mut pace {
+                Some(p) => {
+                    p.release(plan, plant);
+                    continue;
+                }
+                None => {
+                    break Err(RunError::new(
+                        ErrorKind::Stalled,
+                        "the engine found nothing to advance (a lookahead of zero?)",
+                    ));
+                }
+            }
+        }
+        if let Err(e) = step(
+            &grants,
+            &mut mail,
+            plant,
+            net,
+            logger,
+            &mut records,
+            &mut reports,
+        ) {
+            break Err(e);
+        }
+        // Each LP's own report first, then what the others sent it: a message in flight
+        // is an event of its receiver.
+        for (lp, done) in &reports {
+            next[*lp] = done.next;
+            last[*lp] = done.last;
+        }
+        for (_, done) in &reports {
+            for &(to, at) in done.sent() {
+                next[to] = next[to].min(at);
+            }
+            let bits = done.mailed;
+            for (lp, m) in mail.iter_mut().enumerate() {
+                *m |= bits & crate::packet::mail_bit(lp) != 0;
+            }
+        }
+        if (1..lps).all(|lp| next[lp] == NEVER) {
+            let at = (1..lps).map(|lp| last[lp]).max().unwrap_or(0);
+            break Ok(Some(at));
+        }
+    };
+    let deadlock_at = match result {
+        Ok(d) => d,
+        Err(e) => {
+            // Stop the transputers whatever happened; the first failure is the report.
+            let _ = net.stop(&mut records);
+            return Err(e);
+        }
+    };
+    plant.finish(logger)?;
+    let finals = net.stop(&mut records)?;
+    let deadlock = deadlock_at.map(|at| deadlock(plan, at, &finals));
+    Ok(Ending { deadlock, finals })
+}
+
+/// One round: the granted transputers and the plant advance; their reports.
+fn step<S: Service>(
+    grants: &[(Lp, Ns)],
+    mail: &mut [bool],
+    plant: &mut PlantLp<S>,
+    net: &mut dyn Network,
+    logger: Option<&Logger>,
+    records: &mut Records,
+    reports: &mut Vec<(Lp, Done)>,
+) -> Result<(), RunError> {
+    let mut plant_horizon = None;
+    for &(lp, horizon) in grants {
+        let mailed = std::mem::take(&mut mail[lp]);
+        if lp == PLANT {
+            plant_horizon = Some((horizon, mailed));
+        } else {
+            net.grant(lp, horizon, mailed, records)?;
+        }
+    }
+    reports.clear();
+    // The plant on this thread while the transputers run on theirs.
+    if let Some((horizon, mailed)) = plant_horizon {
+        reports.push((PLANT, plant.advance(horizon, logger, mailed)?));
+    }
+    net.collect(reports, records)
+}
+
+fn interrupted(plan: &Plan, ticks: u64) -> RunError {
+    RunError::new(
+        ErrorKind::Interrupted,
+        format!(
+            "interrupted by a signal during cycle {ticks} of {}; the run stopped and its log was finished",
+            plan.cycles
+        ),
+    )
+}
+
+/// The wait-for cycle of a deadlock, from what every blocked process waits for.
+fn deadlock(plan: &Plan, at: Ns, finals: &[(Lp, Final)]) -> Deadlock {
+    let blocked: Vec<&Blocked> = finals.iter().flat_map(|(_, f)| &f.blocked).collect();
+    let edge = |b: &Blocked| Wait {
+        node: plan.node_name(b.node).to_string(),
+        process: b.process.label(plan),
+        waits_for: format!(
+            "{}.{}",
+            plan.node_name(b.waits_for_node),
+            b.waits_for.label(plan)
+        ),
+        channel: match (b.channel, b.dir) {
+            (_, Some(d)) => format!("link {} (behind another message)", plan.dir_label(d)),
+            (Some(c), None) => plan.channels[c].channel.label(),
+            (None, None) => "-".into(),
+        },
+    };
+    if let Some(cycle) = wait_for_cycle(&blocked) {
+        return Deadlock {
+            time_s: at as f64 * 1e-9,
+            cycle: plan.clock.tick_of(at),
+            waits: cycle.iter().map(|&e| edge(blocked[e])).collect(),
+        };
+    }
+    // No cycle among the waits (it should not happen): report every blocked process.
+    Deadlock {
+        time_s: at as f64 * 1e-9,
+        cycle: plan.clock.tick_of(at),
+        waits: blocked.iter().map(|b| edge(b)).collect(),
+    }
+}
+
+/// A cycle in the graph whose vertices are (node, process) and whose edges are the blocked
+/// processes' waits, as the indices of its edges in order; depth first.
+fn wait_for_cycle(blocked: &[&Blocked]) -> Option<Vec<usize>> {
+    type Vertex = (usize, crate::plan::Process);
+    let out_edges =
+        |v: Vertex| (0..blocked.len()).filter(move |&e| (blocked[e].node, blocked[e].process) == v);
+    let target = |e: usize| (blocked[e].waits_for_node, blocked[e].waits_for);
+    let mut done: Vec<Vertex> = Vec::new();
+    for start in 0..blocked.len() {
+        let root = (blocked[start].node, blocked[start].process);
+        if done.contains(&root) {
+            continue;
+        }
+        // The path: (vertex, its edges still to try), and the edge taken into each.
+        let mut stack: Vec<(Vertex, Vec<usize>)> = vec![(root, out_edges(root).collect())];
+        let mut taken: Vec<usize> = Vec::new();
+        while let Some((_, edges)) = stack.last_mut() {
+            let Some(e) = edges.pop() else {
+                let (v, _) = stack.pop().expect("not empty");
+                done.push(v);
+                taken.pop();
+                continue;
+            };
+            let to = target(e);
+            if let Some(i) = stack.iter().position(|(v, _)| *v == to) {
+                taken.push(e);
+                return Some(taken[i..].to_vec());
+            }
+            if !done.contains(&to) {
+                taken.push(e);
+                stack.push((to, out_edges(to).collect()));
+            }
+        }
+    }
+    None
+}

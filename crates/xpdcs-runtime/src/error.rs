@@ -1,0 +1,65 @@
+//! Why a run could not be carried out, as data: the kind decides the exit code.
+
+/// What went wrong.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ErrorKind {
+    /// The experiment or topology cannot be run as given (found before any actor starts):
+    /// the user's input is wrong, exit code 2.
+    Input,
+    /// The emulated network deadlocked: every process blocked, no timer left.
+    Deadlock,
+    /// A transputer actor failed, died or sent something malformed.
+    Actor,
+    /// iceoryx2 failed.
+    Transport,
+    /// The log could not be written.
+    Log,
+    /// SIGINT or SIGTERM.
+    Interrupted,
+    /// An actor stopped answering.
+    Stalled,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunError {
+    pub kind: ErrorKind,
+    pub message: String,
+}
+
+impl RunError {
+    pub fn new(kind: ErrorKind, message: impl Into<String>) -> Self {
+        RunError {
+            kind,
+            message: message.into(),
+        }
+    }
+
+    pub fn input(message: impl Into<String>) -> Self {
+        RunError::new(ErrorKind::Input, message)
+    }
+
+    pub fn actor(message: impl Into<String>) -> Self {
+        RunError::new(ErrorKind::Actor, message)
+    }
+
+    pub(crate) fn transport(what: &str, e: impl std::fmt::Debug) -> Self {
+        RunError::new(ErrorKind::Transport, format!("iceoryx2: {what}: {e:?}"))
+    }
+
+    pub(crate) fn log(e: xpdcs_log::LogError) -> Self {
+        RunError::new(ErrorKind::Log, e.0)
+    }
+
+    /// Whether the user's input is to blame (exit 2) rather than the run (exit 1).
+    pub fn is_input(&self) -> bool {
+        self.kind == ErrorKind::Input
+    }
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for RunError {}

@@ -1,0 +1,79 @@
+//! How a run is carried out: isolation, pacing, duration, log, progress.
+
+/// How actors are mapped onto the host.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IsolationMode {
+    /// Every actor on one thread, stepped by one global event queue (the reference).
+    Inline,
+    /// A thread per transputer, synchronised conservatively by the engine.
+    Thread,
+    /// An OS process per transputer (`xpdcs node`), iceoryx2 ipc services between them.
+    Process,
+}
+
+impl IsolationMode {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            IsolationMode::Inline => "inline",
+            IsolationMode::Thread => "thread",
+            IsolationMode::Process => "process",
+        }
+    }
+}
+
+/// How virtual time relates to wall time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pacing {
+    /// As fast as the host allows.
+    Fast,
+    /// Every sampling instant released at its absolute deadline in wall time.
+    Realtime,
+}
+
+impl Pacing {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Pacing::Fast => "fast",
+            Pacing::Realtime => "realtime",
+        }
+    }
+}
+
+/// A run's completed cycles, readable from another thread while it runs.
+pub type Progress = std::sync::Arc<std::sync::atomic::AtomicU64>;
+
+/// How to start a transputer process.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Launcher {
+    pub program: std::path::PathBuf,
+    pub args: Vec<String>,
+}
+
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    pub isolation: IsolationMode,
+    pub pacing: Pacing,
+    /// Overrides the experiment's duration.
+    pub duration_s: Option<f64>,
+    /// Write an MCAP log of the run here.
+    pub log: Option<std::path::PathBuf>,
+    /// Process isolation: how to start one transputer (the program and the arguments that
+    /// rebuild this run's experiment); `--node`, `--prefix` and `--root` are appended.
+    pub launcher: Option<Launcher>,
+    /// Cycles completed so far, stored every 64 cycles for a progress display.
+    pub progress: Option<Progress>,
+}
+
+impl RunOptions {
+    /// Inline, fast, the experiment's duration, no log.
+    pub fn new(isolation: IsolationMode) -> Self {
+        RunOptions {
+            isolation,
+            pacing: Pacing::Fast,
+            duration_s: None,
+            log: None,
+            launcher: None,
+            progress: None,
+        }
+    }
+}

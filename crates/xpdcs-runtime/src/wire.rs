@@ -1,0 +1,388 @@
+//! The engine and the transputers across threads or processes: the engine grants each one
+//! time on `ctl/<node>`, and it reports (its next event, what it sent, log records, and at
+//! the end its statistics) on `up/<node>`. A transputer sleeps between grants.
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::Service;
+use xpdcs_topology::{NodeId, Ns};
+
+use crate::engine::{Network, Records};
+use crate::error::{ErrorKind, RunError};
+use crate::node::{Transputer, Up};
+use crate::packet::{Done, Final, Message};
+use crate::plan::{Lp, Plan, lp_of};
+use crate::transport::{Input, Isolation, Outlet, Ports, Qos};
+
+/// How long an actor may stay silent before the run is declared stuck.
+pub const STALL: Duration = Duration::from_secs(10);
+
+/// How often a waiting actor looks again without a wake-up.
+pub const IDLE: Duration = Duration::from_millis(20);
+
+/// The engine's actor name, which transputers wake.
+pub const ENGINE: &str = "engine";
+
+/// How long a waiting actor keeps looking (yielding the CPU between looks) before it
+/// sleeps on its wake-up event. A round of grants and reports takes a few microseconds
+/// when both sides are awake, and a sleeping thread's wake-up tens of microseconds.
+const SPIN: Duration = Duration::from_micros(300);
+
+/// Waits for something that comes soon: looks again at once while it has been waiting
+/// less than [`SPIN`], then sleeps on `ports`' wake-up event for up to [`IDLE`].
+struct Patience {
+    since: Instant,
+}
+
+impl Patience {
+    fn new() -> Self {
+        Patience {
+            since: Instant::now(),
+        }
+    }
+
+    fn wait<S: Service>(&self, ports: &Ports<S>) -> Result<(), RunError> {
+        if self.since.elapsed() < SPIN {
+            std::thread::yield_now();
+            Ok(())
+        } else {
+            ports.wait(IDLE)
+        }
+    }
+}
+
+/// Transputers on other threads or processes.
+pub(crate) struct WireNetwork<'a, S: Service> {
+    plan: std::sync::Arc<Plan>,
+    ports: Ports<S>,
+    grants: Vec<Outlet<S>>,
+    reports: Vec<Input<S>>,
+    /// Per node: a grant is out and its report not in.
+    waiting: Vec<bool>,
+    /// Called whenever the engine waits: ends the run if a transputer died.
+    supervise: Box<dyn FnMut() -> Result<(), RunError> + 'a>,
+}
+
+impl<'a, S: Service> WireNetwork<'a, S> {
+    pub fn new(
+        isolation: &Isolation,
+        plan: std::sync::Arc<Plan>,
+        supervise: Box<dyn FnMut() -> Result<(), RunError> + 'a>,
+    ) -> Result<Self, RunError> {
+        let ports = Ports::<S>::new(isolation, ENGINE)?;
+        let nodes = plan.topology.topology.nodes.len();
+        let mut grants = Vec::with_capacity(nodes);
+        let mut reports = Vec::with_capacity(nodes);
+        for id in 0..nodes {
+            reports.push(ports.listen(&plan.report_service(id), Qos::Report)?);
+            grants.push(ports.outlet(
+                &plan.grant_service(id),
+                &plan.actor_name(lp_of(id)),
+                Qos::Grant,
+            )?);
+        }
+        Ok(WireNetwork {
+            waiting: vec![false; nodes],
+            plan,
+            ports,
+            grants,
+            reports,
+            supervise,
+        })
+    }
+
+    /// Wait until every transputer has announced itself (all its ports connected) and our
+    /// grants reach them.
+    pub fn handshake(&mut self, ready_too: impl Fn() -> bool) -> Result<(), RunError> {
+        let mut ready = vec![false; self.grants.len()];
+        let by = Instant::now() + STALL;
+        loop {
+            for (id, input) in self.reports.iter().enumerate() {
+                let plan = &self.plan;
+                input.drain(|p| {
+                    if let Message::Ready = Message::decode(p, plan, &input.name)?.message {
+                        ready[id] = true;
+                    }
+                    Ok(())
+                })?;
+            }
+            if ready.iter().all(|r| *r) && self.grants.iter().all(Outlet::connected) && ready_too()
+            {
+                return Ok(());
+            }
+            (self.supervise)()?;
+            if Instant::now() > by {
+                let missing: Vec<&str> = (0..ready.len())
+                    .filter(|&i| !ready[i])
+                    .map(|i| self.plan.node_name(i))
+                    .collect();
+                return Err(RunError::new(
+                    ErrorKind::Stalled,
+                    format!(
+                        "transputers not ready after {STALL:?}: {}",
+                        missing.join(", ")
+                    ),
+                ));
+            }
+            self.ports.wait(Duration::from_millis(5))?;
+        }
+    }
+
+    /// Take node `id`'s reports up to and including a Done; returns whether one came.
+    fn drain(
+        &mut self,
+        id: NodeId,
+        reports: &mut Vec<(Lp, Done)>,
+        mut finals: Option<&mut Final>,
+        records: &mut Records,
+    ) -> Result<bool, RunError> {
+        let input = &self.reports[id];
+        let name = self.plan.node_name(id);
+        while let Some(p) = input.receive()? {
+            match Message::decode(&p, &self.plan, &input.name)?.message {
+                Message::Done(d) => {
+                    reports.push((lp_of(id), d));
+                    return Ok(true);
+                }
+                Message::Receipt(r) => records.take(Up::Receipt(r))?,
+                Message::Estimates {
+                    at,
+                    tick,
+                    part,
+                    len,
+                    values,
+                } => records.take(Up::Estimates {
+                    at,
+                    tick,
+                    part,
+                    len,
+                    values,
+                })?,
+                Message::Stat(s) => {
+                    if let Some(f) = finals.as_deref_mut() {
+                        f.stats.push(s);
+                    }
+                }
+                Message::Blocked(b) => {
+                    if let Some(f) = finals.as_deref_mut() {
+                        f.blocked.push(b);
+                    }
+                }
+                Message::Failed => {
+                    return Err(RunError::actor(format!(
+                        "transputer '{name}' failed (its error is printed above)"
+                    )));
+                }
+                Message::Ready => {}
+                other => {
+                    return Err(RunError::actor(format!(
+                        "transputer '{name}' reported {other:?}"
+                    )));
+                }
+            }
+        }
+        Ok(false)
+    }
+}
+
+impl<S: Service> Network for WireNetwork<'_, S> {
+    fn grant(&mut self, lp: Lp, horizon: Ns, _: bool, _: &mut Records) -> Result<(), RunError> {
+        let id = lp - 1;
+        self.grants[id].send(Message::Grant { horizon }.encode(0))?;
+        self.waiting[id] = true;
+        Ok(())
+    }
+
+    fn collect(
+        &mut self,
+        reports: &mut Vec<(Lp, Done)>,
+        records: &mut Records,
+    ) -> Result<(), RunError> {
+        let since = Instant::now();
+        let patience = Patience::new();
+        loop {
+            let mut any = false;
+            for id in 0..self.waiting.len() {
+                if self.waiting[id] && self.drain(id, reports, None, records)? {
+                    self.waiting[id] = false;
+                    any = true;
+                }
+            }
+            if !self.waiting.iter().any(|w| *w) {
+                return Ok(());
+            }
+            if !any {
+                if crate::transport::termination_requested() {
+                    return Err(RunError::new(
+                        ErrorKind::Interrupted,
+                        "interrupted by a signal; the run stopped and its log was finished",
+                    ));
+                }
+                (self.supervise)()?;
+                if since.elapsed() > STALL {
+                    let silent: Vec<&str> = (0..self.waiting.len())
+                        .filter(|&i| self.waiting[i])
+                        .map(|i| self.plan.node_name(i))
+                        .collect();
+                    return Err(RunError::new(
+                        ErrorKind::Stalled,
+                        format!(
+                            "no report for {STALL:?} from transputer {}",
+                            silent.join(", ")
+                        ),
+                    ));
+                }
+                patience.wait(&self.ports)?;
+            }
+        }
+    }
+
+    fn stop(&mut self, records: &mut Records) -> Result<Vec<(Lp, Final)>, RunError> {
+        let nodes = self.grants.len();
+        let mut finals: Vec<Final> = (0..nodes).map(|_| Final::default()).collect();
+        let mut done = vec![false; nodes];
+        for (id, g) in self.grants.iter().enumerate() {
+            // One still busy with a grant answers that first, then the stop.
+            if g.send(Message::Stop.encode(0)).is_err() {
+                done[id] = true;
+            }
+        }
+        let by = Instant::now() + Duration::from_secs(3);
+        let mut scratch = Vec::new();
+        while done.iter().any(|d| !*d) {
+            for id in 0..nodes {
+                if done[id] {
+                    continue;
+                }
+                let was_waiting = self.waiting[id];
+                if self.drain(id, &mut scratch, Some(&mut finals[id]), records)? {
+                    if was_waiting {
+                        // That Done answered the last grant; the stop's comes next.
+                        self.waiting[id] = false;
+                    } else {
+                        done[id] = true;
+                    }
+                }
+            }
+            if Instant::now() > by {
+                let silent: Vec<&str> = (0..nodes)
+                    .filter(|&i| !done[i])
+                    .map(|i| self.plan.node_name(i))
+                    .collect();
+                return Err(RunError::new(
+                    ErrorKind::Stalled,
+                    format!("transputers did not stop: {}", silent.join(", ")),
+                ));
+            }
+            self.ports.wait(Duration::from_millis(2))?;
+        }
+        Ok(finals
+            .into_iter()
+            .enumerate()
+            .map(|(id, f)| (lp_of(id), f))
+            .collect())
+    }
+}
+
+/// One transputer's life on its own thread or process: announce itself, then handle each
+/// grant until the stop, reporting after each.
+pub fn serve<S: Service>(mut node: Transputer<S>, plan: &Plan, id: NodeId) -> Result<(), RunError> {
+    let grants = node.ports().listen(&plan.grant_service(id), Qos::Grant)?;
+    let report = node
+        .ports()
+        .outlet(&plan.report_service(id), ENGINE, Qos::Report)?;
+    let connect_by = Instant::now() + STALL;
+    while !(node.connected() && report.connected()) {
+        if Instant::now() > connect_by {
+            return Err(RunError::new(
+                ErrorKind::Stalled,
+                format!("{}: its neighbours never connected", plan.node_name(id)),
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    report.send(Message::Ready.encode(0))?;
+    let mut idle_since = Instant::now();
+    let mut patience = Patience::new();
+    loop {
+        let mut stop = false;
+        let mut failure = None;
+        let granted = grants.drain(|p| {
+            match Message::decode(p, plan, &grants.name)?.message {
+                Message::Grant { horizon } if !stop && failure.is_none() => {
+                    // Across threads a transputer always reads its inputs: what the engine
+                    // knows of its mail is only what the last round reported.
+                    match node.advance(horizon, true) {
+                        Ok(done) => {
+                            for up in node.take_up() {
+                                let m = match up {
+                                    Up::Receipt(r) => Message::Receipt(r),
+                                    Up::Estimates {
+                                        at,
+                                        tick,
+                                        part,
+                                        len,
+                                        values,
+                                    } => Message::Estimates {
+                                        at,
+                                        tick,
+                                        part,
+                                        len,
+                                        values,
+                                    },
+                                };
+                                report.send(m.encode(0))?;
+                            }
+                            report.send(Message::Done(done).encode(0))?;
+                        }
+                        Err(e) => {
+                            let _ = report.send(Message::Failed.encode(0));
+                            failure = Some(e);
+                        }
+                    }
+                }
+                Message::Stop => stop = true,
+                other => {
+                    return Err(RunError::actor(format!(
+                        "{}: unexpected {other:?} from the engine",
+                        plan.node_name(id)
+                    )));
+                }
+            }
+            Ok(())
+        })?;
+        if let Some(e) = failure {
+            return Err(e);
+        }
+        if stop {
+            for s in node.stats() {
+                report.send(Message::Stat(s).encode(0))?;
+            }
+            for b in node.blocked() {
+                report.send(Message::Blocked(b).encode(0))?;
+            }
+            let end = Done {
+                next: xpdcs_topology::NEVER,
+                last: 0,
+                sent: [(0, 0); crate::plan::MAX_HOPS],
+                sent_len: 0,
+                mailed: 0,
+            };
+            return report.send(Message::Done(end).encode(0));
+        }
+        if granted > 0 {
+            idle_since = Instant::now();
+            patience = Patience::new();
+            continue;
+        } else if idle_since.elapsed() > STALL {
+            return Err(RunError::new(
+                ErrorKind::Stalled,
+                format!(
+                    "{}: no grant from the engine for {STALL:?}",
+                    plan.node_name(id)
+                ),
+            ));
+        }
+        patience.wait(node.ports())?;
+    }
+}

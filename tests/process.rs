@@ -69,6 +69,99 @@ fn inline_thread_and_process_runs_are_bit_identical() {
     );
 }
 
+/// What must be equal across isolation modes: the trajectory, every command's emulated
+/// application (in the log's /torque, per cycle), the deadlock and the emulated latencies.
+fn emulated(topology: &str, isolation: &str, duration: &str) -> serde_json::Value {
+    let out = xpdcs(&[
+        "run",
+        topology,
+        "--controller",
+        "anlct",
+        "--duration",
+        duration,
+        "--isolation",
+        isolation,
+        "--json",
+    ]);
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|_| panic!("{topology} {isolation}: {}", common::stderr(&out)));
+    let deadlocked = !doc["deadlock"].is_null();
+    assert_eq!(
+        out.status.code(),
+        Some(if deadlocked { 1 } else { 0 }),
+        "{topology} {isolation}"
+    );
+    let channels: Vec<serde_json::Value> = doc["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            serde_json::json!([
+                c["channel"],
+                c["messages"],
+                c["overwritten"],
+                c["emulated_p50_s"],
+                c["emulated_p99_s"],
+                c["emulated_max_s"]
+            ])
+        })
+        .collect();
+    let joints: Vec<serde_json::Value> = doc["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| serde_json::json!([j["rms"], j["apply_delay_p50_s"], j["apply_delay_max_s"]]))
+        .collect();
+    serde_json::json!({
+        "fnv": doc["trajectory_fnv1a"], "deadlock": doc["deadlock"], "channels": channels,
+        "joints": joints, "unused": doc["unused_samples"], "late": doc["late_commands"],
+    })
+}
+
+/// Every shipped topology for the paper's two-joint arm, and one overloaded so that its
+/// synchronous senders block and its cycles stretch, runs identically in every mode.
+#[test]
+fn every_shipped_topology_is_identical_inline_in_threads_and_in_processes() {
+    let dir = std::env::temp_dir().join(format!("xpdcs-modes-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let overloaded = dir.join("star-20khz.toml");
+    let star = std::fs::read_to_string("topologies/star.toml").unwrap();
+    std::fs::write(
+        &overloaded,
+        star.replace("rate_hz = 800.0", "rate_hz = 20000.0"),
+    )
+    .unwrap();
+    let mut files: Vec<String> = std::fs::read_dir("topologies")
+        .unwrap()
+        .map(|e| e.unwrap().path().display().to_string())
+        .filter(|p| !p.contains("puma"))
+        .collect();
+    files.sort();
+    files.push(overloaded.display().to_string());
+    for file in &files {
+        let duration = if file.contains("20khz") {
+            "0.05"
+        } else {
+            "0.3"
+        };
+        let inline = emulated(file, "inline", duration);
+        for mode in ["thread", "process"] {
+            assert_eq!(
+                emulated(file, mode, duration),
+                inline,
+                "{file}: {mode} differs from inline"
+            );
+        }
+        if file.contains("20khz") {
+            assert!(
+                inline["unused"].as_u64().unwrap() > 0,
+                "the overloaded star skips samples"
+            );
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// The pids of `parent`'s direct children (Linux).
 fn children(parent: u32) -> Vec<u32> {
     std::fs::read_to_string(format!("/proc/{parent}/task/{parent}/children"))

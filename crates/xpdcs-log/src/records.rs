@@ -4,7 +4,7 @@
 
 /// Hops of one message a record holds. Plans with a longer route are refused before a run
 /// starts (a network of T800s with four links each rarely needs more than a few).
-pub const MAX_HOPS: usize = 16;
+pub const MAX_HOPS: usize = 8;
 
 /// "No value yet" for an instant or a cycle index.
 pub const NONE: u64 = u64::MAX;

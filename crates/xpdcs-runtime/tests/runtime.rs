@@ -470,3 +470,42 @@ fn a_run_without_a_sample_is_refused() {
         "{err}"
     );
 }
+
+/// A route longer than a message's hop record is refused before anything runs, naming the
+/// file and the channel.
+#[test]
+fn a_route_longer_than_a_message_records_is_refused() {
+    let mut text = String::from(
+        "name = \"long\"\njoints = 2\n[[node]]\nname = \"ctrl\"\nrole = \"controller\"\n\
+         [[node]]\nname = \"act0\"\nrole = \"actuator\"\njoint = 0\n\
+         [[node]]\nname = \"act1\"\nrole = \"actuator\"\njoint = 1\n\
+         [[link]]\na = \"ctrl:0\"\nb = \"act0:0\"\n",
+    );
+    // ctrl - r0 - r1 - ... - r8 - act1: ten links.
+    let mut previous = "ctrl:1".to_string();
+    for r in 0..9 {
+        text.push_str(&format!(
+            "[[node]]\nname = \"r{r}\"\nrole = \"router\"\n[[link]]\na = \"{previous}\"\nb = \"r{r}:0\"\n"
+        ));
+        previous = format!("r{r}:1");
+    }
+    text.push_str(&format!("[[link]]\na = \"{previous}\"\nb = \"act1:0\"\n"));
+    let path = std::env::temp_dir().join(format!("xpdcs-long-{}.toml", std::process::id()));
+    std::fs::write(&path, text).unwrap();
+    let e = experiment(LawName::Pd);
+    let t = Topology::load(&path).unwrap();
+    std::fs::remove_file(&path).ok();
+    let names: Vec<&str> = e.robot.joint_names().collect();
+    let err = xpdcs_runtime::run(
+        t.bind(&names).unwrap(),
+        &e,
+        options(IsolationMode::Inline, 0.1),
+    )
+    .unwrap_err();
+    assert!(err.is_input(), "{err}");
+    assert!(
+        err.to_string().contains("state1 crosses 10 links")
+            && err.to_string().contains("xpdcs-long"),
+        "{err}"
+    );
+}

@@ -23,18 +23,24 @@ enum Command {
     /// Validates the URDF (links, chain, inertias) and prints the dynamics at the state given
     /// by --q/--qd/--qdd (zeros where omitted). Exits 2 on an invalid file or argument.
     Model(commands::model::ModelArgs),
-    /// Validate a topology file; print its nodes, links, routes and one-cycle timing budget.
+    /// Validate a topology file; print its nodes, links, routes and the static model of one cycle.
     ///
-    /// The budget comes from the model of DESIGN.md: T800 links (11-bit data packet plus a
-    /// 2-bit acknowledge per byte), store-and-forward routing, the processors' message costs
-    /// and the control law's operation count. Exits 2 on an invalid file.
+    /// The static model follows one cycle under the emulator's rules (ARCHITECTURE.md): T800
+    /// links (an 11-bit data packet plus a 2-bit acknowledge per byte, one message at a time),
+    /// store-and-forward routing, the protocol's channels, the processors' costs at two
+    /// priority levels and the control law's operation count, assuming the cycle before left
+    /// the network idle. It says whether the cycle fits in the period (then `run` repeats it
+    /// exactly) or deadlocks. Exits 2 on an invalid file.
     Check(commands::check::CheckArgs),
-    /// Run an experiment on a topology: every transputer an actor over iceoryx2.
+    /// Emulate an experiment on a topology: every transputer an actor over iceoryx2.
     ///
-    /// The arm (rapier or the RK4 oracle) is the clock of a deterministic lockstep at the
-    /// topology's rate; messages travel hop by hop and land when the timing model says.
-    /// Prints per-joint tracking (the paper's eq. 11 L2, RMS, max), per-channel latency
-    /// (modeled and measured), late commands, overruns and the real-time factor.
+    /// A discrete-event emulation in virtual time: each transputer runs its role's processes on
+    /// its emulated CPU, messages cross links hop by hop as the protocol allows, and the arm
+    /// (rapier or the RK4 oracle) applies each command exactly when it lands. Prints per-joint
+    /// tracking (the paper's eq. 11 L2, RMS, max) and sample-to-motor delay, per channel the
+    /// predicted, emulated and host wall-clock latency, link and CPU use, the achieved rate,
+    /// late commands and unused samples. A deadlock is printed with its wait-for cycle and
+    /// exits 1, as does any failed run; invalid input exits 2.
     Run(commands::run::RunArgs),
     /// Recompute a run's summary from its MCAP log alone (`xpdcs run --out`).
     ///

@@ -509,3 +509,87 @@ fn a_route_longer_than_a_message_records_is_refused() {
         "{err}"
     );
 }
+
+/// Nothing limits the size of the arm: a nine-joint planar arm under ANLCT in its regressor
+/// form (90 estimates, more than a packet or a log record once held) runs on a tree of
+/// routers, logged, and its log has every estimate of every evaluation.
+#[test]
+fn a_nine_joint_arm_runs_and_logs_every_estimate() {
+    let dir = std::env::temp_dir().join(format!("xpdcs-nine-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let n = 9;
+    let mut urdf =
+        String::from("<?xml version=\"1.0\"?>\n<robot name=\"planar9\">\n<link name=\"base\"/>\n");
+    let mut parent = "base".to_string();
+    for j in 0..n {
+        urdf.push_str(&format!(
+            "<joint name=\"j{j}\" type=\"continuous\"><parent link=\"{parent}\"/><child link=\"l{j}\"/>\
+             <origin xyz=\"{} 0 0\" rpy=\"0 0 0\"/><axis xyz=\"0 0 1\"/><limit effort=\"100\" velocity=\"10\"/></joint>\n\
+             <link name=\"l{j}\"><inertial><origin xyz=\"0.05 0 0\" rpy=\"0 0 0\"/><mass value=\"0.5\"/>\
+             <inertia ixx=\"0.001\" ixy=\"0\" ixz=\"0\" iyy=\"0.001\" iyz=\"0\" izz=\"0.001\"/></inertial></link>\n",
+            if j == 0 { 0.0 } else { 0.1 }
+        ));
+        parent = format!("l{j}");
+    }
+    urdf.push_str("</robot>\n");
+    std::fs::write(dir.join("planar9.urdf"), urdf).unwrap();
+    let mut config = String::from(
+        "robot = \"planar9.urdf\"\nduration_s = 0.05\n[controller]\nlaw = \"anlct\"\n\
+         adaptation = { form = \"regressor\" }\n",
+    );
+    for j in 0..n {
+        config.push_str(&format!("gains.j{j} = {{ kp = 50.0, kd = 5.0 }}\n"));
+    }
+    config.push_str("[reference]\nkind = \"joints\"\n");
+    for j in 0..n {
+        config.push_str(&format!(
+            "[[reference.joint]]\nname = \"j{j}\"\nsines = [{{ amplitude = 0.1, omega = 2.0 }}]\n"
+        ));
+    }
+    let experiment = Experiment::parse(&dir.join("nine.toml"), config, None, None)
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(experiment.controller.estimate_count(), 90);
+    // ctrl has four links: three routers of three actuators each (modern CPUs, so that
+    // the regressor law fits a fast period).
+    let mut topology = String::from(
+        "name = \"nine\"\nrate_hz = 200.0\njoints = 9\n[[node]]\nname = \"ctrl\"\nrole = \"controller\"\ncpu = \"modern\"\n",
+    );
+    for r in 0..3 {
+        topology.push_str(&format!(
+            "[[node]]\nname = \"r{r}\"\nrole = \"router\"\ncpu = \"modern\"\n[[link]]\na = \"ctrl:{r}\"\nb = \"r{r}:0\"\n"
+        ));
+        for k in 0..3 {
+            let j = 3 * r + k;
+            topology.push_str(&format!(
+                "[[node]]\nname = \"a{j}\"\nrole = \"actuator\"\njoint = {j}\n[[link]]\na = \"r{r}:{}\"\nb = \"a{j}:0\"\n",
+                k + 1
+            ));
+        }
+    }
+    let path = dir.join("nine-topology.toml");
+    std::fs::write(&path, topology).unwrap();
+    let log = dir.join("nine.mcap");
+    let out = run_file(
+        &path,
+        &experiment,
+        RunOptions {
+            log: Some(log.clone()),
+            ..options(IsolationMode::Inline, 0.05)
+        },
+    );
+    assert!(out.summary.deadlock.is_none());
+    assert_eq!(out.summary.joints.len(), 9);
+    assert_eq!(out.summary.achieved_rate_hz, 200.0);
+    let bytes = std::fs::read(&log).unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+    let mut evaluations = 0;
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        if message.channel.topic == "/anlct/params" {
+            let v: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
+            assert_eq!(v["theta"].as_array().unwrap().len(), 90);
+            evaluations += 1;
+        }
+    }
+    assert_eq!(evaluations, 10, "one record per evaluation of the law");
+}

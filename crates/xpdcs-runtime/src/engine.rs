@@ -21,9 +21,8 @@ use xpdcs_log::Logger;
 use xpdcs_topology::{NEVER, Ns};
 
 use crate::error::{ErrorKind, RunError};
-use crate::node::Up;
 use crate::options::Pacing;
-use crate::packet::{Blocked, Done, Final};
+use crate::packet::{Blocked, Done, Final, Message};
 use crate::plan::{Lp, MAX_VALUES, PLANT, Plan};
 use crate::plant::PlantLp;
 use crate::summary::{Deadlock, Wait};
@@ -43,13 +42,14 @@ pub(crate) struct Records<'a> {
 }
 
 impl Records<'_> {
-    pub fn take(&mut self, up: Up) -> Result<(), RunError> {
+    /// Take a transputer's log record (`Message::Receipt` or `Message::Estimates`).
+    pub fn take(&mut self, record: Message) -> Result<(), RunError> {
         let Some(log) = self.logger else {
             return Ok(());
         };
-        match up {
-            Up::Receipt(r) => log.message(&r).map_err(RunError::log),
-            Up::Estimates {
+        match record {
+            Message::Receipt(r) => log.message(&r).map_err(RunError::log),
+            Message::Estimates {
                 at,
                 tick,
                 part,
@@ -68,6 +68,7 @@ impl Records<'_> {
                 }
                 Ok(())
             }
+            other => Err(RunError::actor(format!("{other:?} is not a log record"))),
         }
     }
 }

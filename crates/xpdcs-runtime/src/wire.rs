@@ -9,7 +9,7 @@ use xpdcs_topology::{NodeId, Ns};
 
 use crate::engine::{Network, Records};
 use crate::error::{ErrorKind, RunError};
-use crate::node::{Transputer, Up};
+use crate::node::Transputer;
 use crate::packet::{Done, Final, Message};
 use crate::plan::{Lp, Plan, lp_of};
 use crate::transport::{Input, Isolation, Outlet, Ports, Qos};
@@ -144,20 +144,9 @@ impl<'a, S: Service> WireNetwork<'a, S> {
                     reports.push((lp_of(id), d));
                     return Ok(true);
                 }
-                Message::Receipt(r) => records.take(Up::Receipt(r))?,
-                Message::Estimates {
-                    at,
-                    tick,
-                    part,
-                    len,
-                    values,
-                } => records.take(Up::Estimates {
-                    at,
-                    tick,
-                    part,
-                    len,
-                    values,
-                })?,
+                record @ (Message::Receipt(_) | Message::Estimates { .. }) => {
+                    records.take(record)?
+                }
                 Message::Stat(s) => {
                     if let Some(f) = finals.as_deref_mut() {
                         f.stats.push(s);
@@ -314,24 +303,8 @@ pub fn serve<S: Service>(mut node: Transputer<S>, plan: &Plan, id: NodeId) -> Re
                     // knows of its mail is only what the last round reported.
                     match node.advance(horizon, true) {
                         Ok(done) => {
-                            for up in node.take_up() {
-                                let m = match up {
-                                    Up::Receipt(r) => Message::Receipt(r),
-                                    Up::Estimates {
-                                        at,
-                                        tick,
-                                        part,
-                                        len,
-                                        values,
-                                    } => Message::Estimates {
-                                        at,
-                                        tick,
-                                        part,
-                                        len,
-                                        values,
-                                    },
-                                };
-                                report.send(m.encode(0))?;
+                            for record in node.take_up() {
+                                report.send(record.encode(0))?;
                             }
                             report.send(Message::Done(done).encode(0))?;
                         }

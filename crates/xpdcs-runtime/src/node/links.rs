@@ -16,7 +16,7 @@ use iceoryx2::prelude::Service;
 use xpdcs_topology::cpu::Priority;
 use xpdcs_topology::{ChannelPolicy, NodeId, Ns};
 
-use super::{Callback, Core, EventKind, Job, Up};
+use super::{Callback, Core, EventKind, Job};
 use crate::error::RunError;
 use crate::packet::{Blocked, Data, Message, Stat, wall_ns};
 use crate::plan::{MAX_HOPS, MAX_VALUES, Plan, Process, lp_of};
@@ -641,7 +641,7 @@ impl<S: Service> Core<S> {
         e.host.push(host);
         if self.plan.logging {
             let hops = m.hop;
-            self.up.push(Up::Receipt(xpdcs_log::MessageRecord {
+            self.up.push(Message::Receipt(xpdcs_log::MessageRecord {
                 channel: channel as u32,
                 seq: m.seq,
                 cycle: m.tick,

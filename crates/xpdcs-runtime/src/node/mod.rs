@@ -104,19 +104,6 @@ impl Ord for Event {
 /// A sample of the plant an actuator's sampler reads: (tick, q, qd).
 type Sense = (u64, f64, f64);
 
-/// What a transputer hands the engine beside its Done reports: log records.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum Up {
-    Receipt(xpdcs_log::MessageRecord),
-    Estimates {
-        at: Ns,
-        tick: u64,
-        part: usize,
-        len: usize,
-        values: [f64; MAX_VALUES],
-    },
-}
-
 /// Everything of a transputer but its role: what the role's processes act through.
 pub(crate) struct Core<S: Service> {
     pub plan: std::sync::Arc<Plan>,
@@ -136,7 +123,8 @@ pub(crate) struct Core<S: Service> {
     /// The earliest message sent to each LP since the last grant, and to whom anything was.
     sent_min: Vec<Ns>,
     mailed: u64,
-    pub up: Vec<Up>,
+    /// Log records for the engine: `Message::Receipt` and `Message::Estimates`.
+    pub up: Vec<Message>,
     inputs: Vec<(Lp, Input<S>)>,
     /// Outlets to each neighbour (by node id) and, for an actuator, the drive wire.
     outlets: Vec<Option<Outlet<S>>>,
@@ -283,7 +271,7 @@ impl<S: Service> Transputer<S> {
     }
 
     /// The log records made since the last call.
-    pub fn take_up(&mut self) -> std::vec::Drain<'_, Up> {
+    pub fn take_up(&mut self) -> std::vec::Drain<'_, Message> {
         self.core.up.drain(..)
     }
 
@@ -516,7 +504,7 @@ impl<S: Service> Core<S> {
         for (part, chunk) in estimates.chunks(MAX_VALUES).enumerate() {
             let mut values = [0.0; MAX_VALUES];
             values[..chunk.len()].copy_from_slice(chunk);
-            self.up.push(Up::Estimates {
+            self.up.push(Message::Estimates {
                 at: self.now,
                 tick,
                 part,

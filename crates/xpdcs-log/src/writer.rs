@@ -8,7 +8,7 @@ use std::sync::mpsc::{Receiver, SyncSender};
 
 use serde_json::{Value, json};
 
-use crate::records::{EstimatesRecord, MessageRecord, NONE, TickRecord};
+use crate::records::{EstimatesRecord, MAX_HOPS, MessageRecord, NONE, TickRecord};
 use crate::schema::{self, Topic};
 use crate::{ChannelCounts, EPOCH_NS, FrameTransform, Kinematics, LogError, LogHeader};
 
@@ -32,7 +32,8 @@ pub(crate) struct Writer {
     path: PathBuf,
     mcap: mcap::Writer<BufWriter<File>>,
     channels: Vec<(&'static str, u16)>,
-    counts: ChannelCounts,
+    counts: BTreeMap<&'static str, u64>,
+    buffer: Vec<u8>,
     joint_names: Vec<String>,
     kinematics: Option<Kinematics>,
     frames: Vec<FrameTransform>,
@@ -108,7 +109,8 @@ impl Writer {
             path: path.to_path_buf(),
             mcap,
             channels,
-            counts: ChannelCounts::new(),
+            counts: BTreeMap::new(),
+            buffer: Vec::with_capacity(4096),
             joint_names: header.joint_names,
             kinematics: header.kinematics,
             frames: Vec::new(),
@@ -125,14 +127,35 @@ impl Writer {
     }
 
     /// One message at virtual time `t_ns` (its log and publish time).
-    fn write(&mut self, topic: &str, t_ns: u64, value: &Value) -> Result<(), LogError> {
+    fn write(
+        &mut self,
+        topic: &'static str,
+        t_ns: u64,
+        value: &impl serde::Serialize,
+    ) -> Result<(), LogError> {
+        // One buffer for every message: serialization allocates nothing once it has grown.
+        let mut bytes = std::mem::take(&mut self.buffer);
+        bytes.clear();
+        let written = serde_json::to_writer(&mut bytes, value)
+            .map_err(|e| error(&self.path, e))
+            .and_then(|()| self.write_bytes(topic, t_ns, &bytes));
+        self.buffer = bytes;
+        written
+    }
+
+    /// One message already serialized.
+    fn write_bytes(
+        &mut self,
+        topic: &'static str,
+        t_ns: u64,
+        bytes: &[u8],
+    ) -> Result<(), LogError> {
         let channel = self
             .channels
             .iter()
             .find(|(t, _)| *t == topic)
             .map(|(_, c)| *c)
             .ok_or_else(|| LogError(format!("{topic} is not a topic of this log")))?;
-        let bytes = serde_json::to_vec(value).map_err(|e| error(&self.path, e))?;
         self.sequence = self.sequence.wrapping_add(1);
         self.mcap
             .write_to_known_channel(
@@ -142,56 +165,89 @@ impl Writer {
                     log_time: EPOCH_NS + t_ns,
                     publish_time: EPOCH_NS + t_ns,
                 },
-                &bytes,
+                bytes,
             )
             .map_err(|e| error(&self.path, e))?;
-        *self.counts.entry(topic.to_string()).or_insert(0) += 1;
+        *self.counts.entry(topic).or_insert(0) += 1;
         self.last_ns = self.last_ns.max(t_ns);
         Ok(())
     }
 
-    fn by_joint(&self, values: impl Iterator<Item = Value>) -> Value {
-        Value::Object(self.joint_names.iter().cloned().zip(values).collect())
-    }
-
     fn tick(&mut self, r: &TickRecord) -> Result<(), LogError> {
+        use serde::Serialize;
         let t = r.t_ns;
-        let numbers = |v: &[f64]| v.iter().map(|x| json!(x)).collect::<Vec<_>>();
-        self.write(
-            schema::JOINT_STATES.0,
-            t,
-            &json!({
-                "cycle": r.cycle, "name": self.joint_names,
-                "position": r.true_position, "velocity": r.true_velocity,
-                "measured_position": r.measured_position, "measured_velocity": r.measured_velocity,
-            }),
-        )?;
-        let reference = json!({
-            "position": self.by_joint(numbers(&r.reference_position).into_iter()),
-            "velocity": self.by_joint(numbers(&r.reference_velocity).into_iter()),
-        });
-        self.write(schema::REFERENCE.0, t, &reference)?;
-        let tracking = self.by_joint(
-            r.true_position
-                .iter()
-                .zip(&r.reference_position)
-                .map(|(q, qd)| json!(q - qd)),
-        );
-        self.write(schema::TRACKING_ERROR.0, t, &tracking)?;
-        let torque = json!({
-            "commanded": self.by_joint(numbers(&r.commanded_torque).into_iter()),
-            "applied": self.by_joint(numbers(&r.applied_torque).into_iter()),
-            "command_cycle": self.by_joint(r.command_cycle.iter().map(|&c| if c == NONE { Value::Null } else { json!(c) })),
-            "apply_delay_s": self.by_joint(r.command_delay_ns.iter().map(|&d| {
-                if d == NONE { Value::Null } else { json!(d as f64 * 1e-9) }
-            })),
-        });
-        self.write(schema::TORQUE.0, t, &torque)?;
-        let sched = json!({
-            "cycle": r.cycle, "commands_applied": r.commands_applied, "late_commands": r.late_commands,
-            "release_jitter_s": r.jitter_ns as f64 * 1e-9, "overrun": r.overrun,
-        });
-        self.write(schema::CYCLE.0, t, &sched)?;
+        let names = std::mem::take(&mut self.joint_names);
+        let by = |values| ByJoint {
+            names: &names,
+            values,
+        };
+        #[derive(Serialize)]
+        struct JointStates<'a> {
+            cycle: u64,
+            name: &'a [String],
+            position: &'a [f64],
+            velocity: &'a [f64],
+            measured_position: &'a [f64],
+            measured_velocity: &'a [f64],
+        }
+        #[derive(Serialize)]
+        struct Pair<'a> {
+            position: ByJoint<'a>,
+            velocity: ByJoint<'a>,
+        }
+        #[derive(Serialize)]
+        struct Torque<'a> {
+            commanded: ByJoint<'a>,
+            applied: ByJoint<'a>,
+            command_cycle: ByJoint<'a>,
+            apply_delay_s: ByJoint<'a>,
+        }
+        #[derive(Serialize)]
+        struct Cycle {
+            cycle: u64,
+            commands_applied: u32,
+            late_commands: u32,
+            release_jitter_s: f64,
+            overrun: bool,
+        }
+        let result = (|| {
+            self.write(
+                schema::JOINT_STATES.0,
+                t,
+                &JointStates {
+                    cycle: r.cycle,
+                    name: &names,
+                    position: &r.true_position,
+                    velocity: &r.true_velocity,
+                    measured_position: &r.measured_position,
+                    measured_velocity: &r.measured_velocity,
+                },
+            )?;
+            let reference = Pair {
+                position: by(Values::Plain(&r.reference_position)),
+                velocity: by(Values::Plain(&r.reference_velocity)),
+            };
+            self.write(schema::REFERENCE.0, t, &reference)?;
+            let tracking = by(Values::Difference(&r.true_position, &r.reference_position));
+            self.write(schema::TRACKING_ERROR.0, t, &tracking)?;
+            let torque = Torque {
+                commanded: by(Values::Plain(&r.commanded_torque)),
+                applied: by(Values::Plain(&r.applied_torque)),
+                command_cycle: by(Values::Count(&r.command_cycle)),
+                apply_delay_s: by(Values::Seconds(&r.command_delay_ns)),
+            };
+            self.write(schema::TORQUE.0, t, &torque)?;
+            let sched = Cycle {
+                cycle: r.cycle,
+                commands_applied: r.commands_applied,
+                late_commands: r.late_commands,
+                release_jitter_s: r.jitter_ns as f64 * 1e-9,
+                overrun: r.overrun,
+            };
+            self.write(schema::CYCLE.0, t, &sched)
+        })();
+        self.joint_names = names;
+        result?;
         if let Some(kinematics) = &mut self.kinematics {
             kinematics(&r.true_position, &mut self.frames);
             let stamp = json!({ "sec": (EPOCH_NS + t) / 1_000_000_000, "nsec": (EPOCH_NS + t) % 1_000_000_000 });
@@ -216,28 +272,68 @@ impl Writer {
     }
 
     fn message(&mut self, m: &MessageRecord) -> Result<(), LogError> {
+        #[derive(serde::Serialize)]
+        struct Hop<'a> {
+            link: &'a str,
+            start_s: f64,
+            end_s: f64,
+            host_s: f64,
+        }
+        #[derive(serde::Serialize)]
+        struct Message<'a> {
+            channel: &'a str,
+            seq: u64,
+            cycle: u64,
+            sent_s: f64,
+            delivered_s: f64,
+            emulated_s: f64,
+            host_s: f64,
+            hops: &'a [Hop<'a>],
+        }
         let (label, links) = self.logical.get(m.channel as usize).ok_or_else(|| {
             LogError(format!(
                 "a message of channel {} is not in the header",
                 m.channel
             ))
         })?;
-        let hops: Vec<Value> = (0..m.hops as usize)
-            .map(|i| {
-                json!({
-                    "link": links.get(i).map_or("?", String::as_str),
-                    "start_s": m.hop_start_ns[i] as f64 * 1e-9, "end_s": m.hop_end_ns[i] as f64 * 1e-9,
-                    "host_s": f64::from(m.host_hop_ns[i]) * 1e-9,
-                })
-            })
-            .collect();
-        let value = json!({
-            "channel": label, "seq": m.seq, "cycle": m.cycle,
-            "sent_s": m.sent_ns as f64 * 1e-9, "delivered_s": m.delivered_ns as f64 * 1e-9,
-            "emulated_s": m.delivered_ns.saturating_sub(m.sent_ns) as f64 * 1e-9,
-            "host_s": m.host_ns as f64 * 1e-9, "hops": hops,
-        });
-        self.write(schema::MESSAGES.0, m.delivered_ns, &value)
+        let hops = m.hops as usize;
+        if hops > MAX_HOPS || hops > links.len() {
+            return Err(LogError(format!("a message of {label} with {hops} hops")));
+        }
+        let seconds = |ns: u64| ns as f64 * 1e-9;
+        let mut hop = [const {
+            Hop {
+                link: "",
+                start_s: 0.0,
+                end_s: 0.0,
+                host_s: 0.0,
+            }
+        }; MAX_HOPS];
+        for i in 0..hops {
+            hop[i] = Hop {
+                link: &links[i],
+                start_s: seconds(m.hop_start_ns[i]),
+                end_s: seconds(m.hop_end_ns[i]),
+                host_s: f64::from(m.host_hop_ns[i]) * 1e-9,
+            };
+        }
+        let value = Message {
+            channel: label,
+            seq: m.seq,
+            cycle: m.cycle,
+            sent_s: seconds(m.sent_ns),
+            delivered_s: seconds(m.delivered_ns),
+            emulated_s: seconds(m.delivered_ns.saturating_sub(m.sent_ns)),
+            host_s: seconds(m.host_ns),
+            hops: &hop[..hops],
+        };
+        // The record borrows the header's labels: serialize it into the buffer taken out.
+        let mut bytes = std::mem::take(&mut self.buffer);
+        bytes.clear();
+        serde_json::to_writer(&mut bytes, &value).map_err(|e| error(&self.path, e))?;
+        let written = self.write_bytes(schema::MESSAGES.0, m.delivered_ns, &bytes);
+        self.buffer = bytes;
+        written
     }
 
     fn estimates(&mut self, r: &EstimatesRecord) -> Result<(), LogError> {
@@ -286,6 +382,48 @@ impl Writer {
             self.recycle(item);
         }
         self.mcap.finish().map_err(|e| error(&self.path, e))?;
-        result.map(|()| self.counts)
+        result.map(|()| {
+            self.counts
+                .into_iter()
+                .map(|(topic, n)| (topic.to_string(), n))
+                .collect()
+        })
+    }
+}
+
+/// Per-joint values of a tick, as they are written.
+#[derive(Clone, Copy)]
+enum Values<'a> {
+    Plain(&'a [f64]),
+    /// a - b
+    Difference(&'a [f64], &'a [f64]),
+    /// A count, null for [`NONE`].
+    Count(&'a [u64]),
+    /// ns as s, null for [`NONE`].
+    Seconds(&'a [u64]),
+}
+
+/// An object with one entry per joint name, serialized without building a map.
+struct ByJoint<'a> {
+    names: &'a [String],
+    values: Values<'a>,
+}
+
+impl serde::Serialize for ByJoint<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut map = s.serialize_map(Some(self.names.len()))?;
+        for (j, name) in self.names.iter().enumerate() {
+            let none = |v: u64| v == NONE;
+            match self.values {
+                Values::Plain(v) => map.serialize_entry(name, &v[j])?,
+                Values::Difference(a, b) => map.serialize_entry(name, &(a[j] - b[j]))?,
+                Values::Count(v) => map.serialize_entry(name, &(!none(v[j])).then_some(v[j]))?,
+                Values::Seconds(v) => {
+                    map.serialize_entry(name, &(!none(v[j])).then(|| v[j] as f64 * 1e-9))?
+                }
+            }
+        }
+        map.end()
     }
 }

@@ -1,9 +1,9 @@
-//! Whole-cycle throughput of a run (NLCT on the paper's star, figure 4) per isolation mode,
-//! with the rapier plant and with the RK4 oracle; and the measured one-way latency of one
-//! iceoryx2 hop. `cargo bench --bench runtime`: criterion times one simulated second in
-//! process; the lines printed first give simulated seconds per wall second and the latency
-//! percentiles, including process isolation (through the xpdcs binary, which is built by
-//! `cargo build --release` first).
+//! Whole-cycle cost of a run (NLCT on the paper's star, figure 4) per isolation mode, with
+//! the rapier plant and with the RK4 oracle; and the host's wall-clock time of one iceoryx2
+//! hop. `cargo bench --bench runtime`: criterion times one simulated second in process (set-up
+//! included); the lines printed first give the cost per cycle of 10 s runs (median of five),
+//! simulated seconds per wall second and the hop's percentiles, including process isolation
+//! (through the xpdcs binary, which is built by `cargo build --release` first).
 
 use std::path::{Path, PathBuf};
 
@@ -47,11 +47,18 @@ fn runtime(c: &mut Criterion) {
             ("inline", IsolationMode::Inline),
             ("thread", IsolationMode::Thread),
         ] {
-            let s = once(&e, isolation, 10.0);
+            // Cost per cycle without the set-up a 1 s run includes: the median of five runs
+            // of 8000 cycles.
+            let mut runs: Vec<xpdcs_runtime::Summary> =
+                (0..5).map(|_| once(&e, isolation, 10.0)).collect();
+            runs.sort_by(|a, b| a.wall_s.total_cmp(&b.wall_s));
+            let s = &runs[2];
             let hop = &s.channels[0];
             println!(
-                "{plant}/{mode}: {:.1} simulated s per wall s; one hop ({}) p50 {:.1} us, p99 {:.1} us",
+                "{plant}/{mode}: {:.2} us per cycle ({:.1} simulated s per wall s, median of 5 runs of {} cycles); one hop ({}) host p50 {:.1} us, p99 {:.1} us",
+                s.wall_s / s.cycles as f64 * 1e6,
                 s.realtime_factor,
+                s.cycles,
                 hop.channel,
                 hop.host_p50_s * 1e6,
                 hop.host_p99_s * 1e6

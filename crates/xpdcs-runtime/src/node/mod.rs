@@ -283,7 +283,7 @@ impl<S: Service> Transputer<S> {
             blocked_ns: self.core.links.blocked_ns,
             forwarded: self.core.links.forwarded,
         });
-        out.extend(self.role.stats(&self.core));
+        out.extend(self.role.stats());
         out
     }
 

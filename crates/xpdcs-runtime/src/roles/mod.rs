@@ -93,7 +93,7 @@ impl Role {
         }
     }
 
-    pub fn stats<S: Service>(&self, _core: &Core<S>) -> Vec<Stat> {
+    pub fn stats(&self) -> Vec<Stat> {
         match self {
             Role::Actuator(a) => vec![a.stat()],
             Role::Controller(c) => c.stats(),

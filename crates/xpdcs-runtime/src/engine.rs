@@ -49,21 +49,15 @@ impl Records<'_> {
         };
         match record {
             Message::Receipt(r) => log.message(&r).map_err(RunError::log),
-            Message::Estimates {
-                at,
-                tick,
-                part,
-                len,
-                values,
-            } => {
-                let from = part * MAX_VALUES;
-                let n = self.estimates.len();
-                if from + len > n {
+            Message::Estimates(e) => {
+                let from = e.part * MAX_VALUES;
+                let end = from + e.len;
+                if end > self.estimates.len() {
                     return Err(RunError::actor("estimates longer than the law's"));
                 }
-                self.estimates[from..from + len].copy_from_slice(&values[..len]);
-                if from + len == n {
-                    log.estimates(at, tick, &self.estimates)
+                self.estimates[from..end].copy_from_slice(e.values());
+                if end == self.estimates.len() {
+                    log.estimates(e.at, e.tick, &self.estimates)
                         .map_err(RunError::log)?;
                 }
                 Ok(())

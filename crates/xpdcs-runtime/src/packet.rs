@@ -189,6 +189,23 @@ pub enum Stat {
     Used { joint: usize, samples: u64 },
 }
 
+/// One packet's worth of ANLCT's estimates after the law of `tick` ran at `at`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimatesPart {
+    pub at: Ns,
+    pub tick: u64,
+    /// Which packet: its values start at `part * MAX_VALUES` of the whole.
+    pub part: usize,
+    pub len: usize,
+    pub values: [f64; MAX_VALUES],
+}
+
+impl EstimatesPart {
+    pub fn values(&self) -> &[f64] {
+        &self.values[..self.len]
+    }
+}
+
 /// What a transputer knows at the end of a run.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Final {
@@ -231,14 +248,8 @@ pub enum Message {
     Ready,
     /// A destination's record of a delivered message, for the log.
     Receipt(xpdcs_log::MessageRecord),
-    /// The controller's estimates after the law of `tick` ran at `at`, for the log.
-    Estimates {
-        at: Ns,
-        tick: u64,
-        part: usize,
-        len: usize,
-        values: [f64; MAX_VALUES],
-    },
+    /// A part of the controller's estimates, for the log.
+    Estimates(EstimatesPart),
     Stat(Stat),
     Blocked(Blocked),
     /// The transputer failed; the process prints why.
@@ -329,17 +340,11 @@ impl Message {
                 p.hop_wall = r.host_hop_ns;
                 p
             }
-            Message::Estimates {
-                at,
-                tick,
-                part,
-                len,
-                values,
-            } => {
-                let mut p = Packet::new(kind::ESTIMATES).with_values(&values[..len]);
-                p.a = part as u32;
-                p.t[0] = at;
-                p.t[1] = tick;
+            Message::Estimates(e) => {
+                let mut p = Packet::new(kind::ESTIMATES).with_values(e.values());
+                p.a = e.part as u32;
+                p.t[0] = e.at;
+                p.t[1] = e.tick;
                 p
             }
             Message::Stat(s) => encode_stat(&s),
@@ -478,13 +483,13 @@ impl Message {
                     host_hop_ns: p.hop_wall,
                 })
             }
-            kind::ESTIMATES => Message::Estimates {
+            kind::ESTIMATES => Message::Estimates(EstimatesPart {
                 at: p.t[0],
                 tick: p.t[1],
                 part: p.a as usize,
                 len: p.len as usize,
                 values: p.values,
-            },
+            }),
             kind::STAT => Message::Stat(decode_stat(p, plan, &bad)?),
             kind::BLOCKED => {
                 let process = Process::from_code(p.a, plan).ok_or_else(|| bad("a process"))?;

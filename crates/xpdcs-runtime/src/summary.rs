@@ -8,6 +8,7 @@ use crate::packet::{Final, Stat};
 use crate::plan::{Lp, Plan};
 use crate::plant::PlantRecord;
 use crate::stats::{fingerprint, quantile, quantiles};
+use xpdcs_topology::time::seconds as s;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct JointSummary {
@@ -185,10 +186,6 @@ pub(crate) struct Parts<'a> {
     pub finals: &'a [(Lp, Final)],
     pub deadlock: Option<Deadlock>,
     pub wall_s: f64,
-}
-
-fn s(ns: u64) -> f64 {
-    ns as f64 * 1e-9
 }
 
 impl Summary {

@@ -144,9 +144,7 @@ impl<'a, S: Service> WireNetwork<'a, S> {
                     reports.push((lp_of(id), d));
                     return Ok(true);
                 }
-                record @ (Message::Receipt(_) | Message::Estimates { .. }) => {
-                    records.take(record)?
-                }
+                record @ (Message::Receipt(_) | Message::Estimates(_)) => records.take(record)?,
                 Message::Stat(s) => {
                     if let Some(f) = finals.as_deref_mut() {
                         f.stats.push(s);

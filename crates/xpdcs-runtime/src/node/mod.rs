@@ -504,13 +504,14 @@ impl<S: Service> Core<S> {
         for (part, chunk) in estimates.chunks(MAX_VALUES).enumerate() {
             let mut values = [0.0; MAX_VALUES];
             values[..chunk.len()].copy_from_slice(chunk);
-            self.up.push(Message::Estimates {
-                at: self.now,
-                tick,
-                part,
-                len: chunk.len(),
-                values,
-            });
+            self.up
+                .push(Message::Estimates(crate::packet::EstimatesPart {
+                    at: self.now,
+                    tick,
+                    part,
+                    len: chunk.len(),
+                    values,
+                }));
         }
     }
 

@@ -149,7 +149,7 @@ fn every_malformed_urdf_exits_2_with_its_message() {
         ("vector_not_numeric.urdf", "three finite numbers"),
         ("revolute_without_limit.urdf", "needs <limit>"),
         ("floating_joint.urdf", "not supported"),
-        ("zero_mass.urdf", "not positive"),
+        ("zero_mass.urdf", "mass 0 kg is out of range"),
         ("not_xml.urdf", "not well-formed XML"),
         ("arm.urdf.xacro", "xacro"),
     ];

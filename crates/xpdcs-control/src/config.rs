@@ -20,8 +20,8 @@ use std::path::Path;
 use serde::Deserialize;
 use xpdcs_dynamics::Robot;
 use xpdcs_dynamics::nalgebra::{DMatrix, Vector3};
+use xpdcs_toml::{Bound, Spanned, span_of, unspanned};
 pub use xpdcs_toml::{ConfigError, Source};
-use xpdcs_toml::{Spanned, span_of, unspanned};
 
 use crate::laws::{Adaptation, Controller, Gains, InitialEstimate, LawKind};
 use crate::reference::{JointReference, PaperJoints, Quintic, Reference, Sine};
@@ -44,6 +44,48 @@ impl From<LawName> for LawKind {
     }
 }
 
+/// A feedback gain (kp in N m/rad, kd in N m s/rad), diagonal or a gain matrix's entry.
+pub const GAIN: Bound = Bound::new(1e-6, 1e9, "", "the paper's gains are tens to thousands");
+/// `controller.model.mass_scale`.
+pub const MASS_SCALE: Bound = Bound::new(
+    1e-2,
+    1e2,
+    "",
+    "1 is the true model; 0.8 a 20 % underestimate",
+);
+/// `controller.model.payload_kg`.
+pub const MODEL_PAYLOAD_KG: Bound = Bound::new(
+    0.0,
+    1e4,
+    "kg",
+    "the payload the model knows about; 0 for none",
+);
+/// `controller.model.payload_xyz`, each coordinate.
+pub const MODEL_PAYLOAD_XYZ_M: Bound =
+    Bound::new(-100.0, 100.0, "m", "a position in the last link's frame");
+/// ANLCT's adaptation gains and epsilon.
+pub const ADAPTATION: Bound = Bound::new(
+    1e-9,
+    1e6,
+    "",
+    "the paper's example uses gamma 2 and epsilon 5",
+);
+/// A reference frequency, rad/s.
+pub const OMEGA: Bound = Bound::new(1e-3, 1e4, "rad/s", "the paper sweeps omega 2 to 8 rad/s");
+/// A sine term's frequency, rad/s (0 is a constant; a negative one is a reversed sine).
+pub const SINE_OMEGA: Bound = Bound::new(-1e4, 1e4, "rad/s", "a sine term's frequency in rad/s");
+/// A reference position or amplitude (rad, or m for a prismatic joint).
+pub const POSITION: Bound = Bound::new(
+    -1e3,
+    1e3,
+    "",
+    "joint positions in rad (m for prismatic joints)",
+);
+/// A time within the run, s.
+pub const TIME_S: Bound = Bound::new(0.0, 1e6, "s", "seconds from the run's start");
+/// A motion's duration, s.
+pub const MOTION_S: Bound = Bound::new(1e-3, 1e6, "s", "how long the quintic moves");
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointGains {
@@ -59,18 +101,26 @@ pub struct ModelConfig {
     #[serde(default = "one")]
     pub mass_scale: Spanned<f64>,
     /// A payload the model knows about, at `payload_xyz` in the last link's frame.
-    #[serde(default)]
-    pub payload_kg: f64,
-    #[serde(default)]
-    pub payload_xyz: [f64; 3],
+    #[serde(default = "zero")]
+    pub payload_kg: Spanned<f64>,
+    #[serde(default = "origin")]
+    pub payload_xyz: Spanned<[f64; 3]>,
+}
+
+fn zero() -> Spanned<f64> {
+    unspanned(0.0)
+}
+
+fn origin() -> Spanned<[f64; 3]> {
+    unspanned([0.0; 3])
 }
 
 impl Default for ModelConfig {
     fn default() -> Self {
         ModelConfig {
             mass_scale: one(),
-            payload_kg: 0.0,
-            payload_xyz: [0.0; 3],
+            payload_kg: zero(),
+            payload_xyz: origin(),
         }
     }
 }
@@ -167,18 +217,18 @@ pub enum ReferenceKind {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SineConfig {
-    pub amplitude: f64,
-    pub omega: f64,
-    #[serde(default)]
-    pub phase: f64,
+    pub amplitude: Spanned<f64>,
+    pub omega: Spanned<f64>,
+    #[serde(default = "zero")]
+    pub phase: Spanned<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct QuinticConfig {
-    pub from: f64,
-    pub to: f64,
-    pub start: f64,
+    pub from: Spanned<f64>,
+    pub to: Spanned<f64>,
+    pub start: Spanned<f64>,
     pub duration: Spanned<f64>,
 }
 
@@ -186,8 +236,8 @@ pub struct QuinticConfig {
 #[serde(deny_unknown_fields)]
 pub struct JointReferenceConfig {
     pub name: Spanned<String>,
-    #[serde(default)]
-    pub offset: f64,
+    #[serde(default = "zero")]
+    pub offset: Spanned<f64>,
     #[serde(default)]
     pub sines: Vec<SineConfig>,
     pub quintic: Option<QuinticConfig>,
@@ -245,20 +295,6 @@ fn resolve_joint(
     })
 }
 
-fn positive(src: &Source, key: &str, value: &Spanned<f64>) -> Result<f64, ConfigError> {
-    let v = *value.get_ref();
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(src.error(
-            span_of(value),
-            key,
-            format!("must be positive, found {v}"),
-            "use a value > 0",
-        ))
-    }
-}
-
 impl ControllerConfig {
     fn gains(&self, src: &Source, robot: &Robot) -> Result<Gains, ConfigError> {
         let n = robot.dof();
@@ -276,6 +312,19 @@ impl ControllerConfig {
                             format!("must be {n} rows of {n} (one per joint: {}), found rows of lengths {shape:?}", joint_list(robot)),
                             "write one row per joint, in chain order",
                         ));
+                    }
+                    for v in rows.iter().flatten() {
+                        if !(v.is_finite() && v.abs() <= GAIN.max) {
+                            return Err(src.error(
+                                span_of(m),
+                                key,
+                                format!(
+                                    "entry {v} is out of range: allowed magnitudes up to {:e}",
+                                    GAIN.max
+                                ),
+                                GAIN.hint,
+                            ));
+                        }
                     }
                     let out = DMatrix::from_fn(n, n, |i, j| rows[i][j]);
                     let eig = (&out + out.transpose()).scale(0.5).symmetric_eigenvalues();
@@ -320,8 +369,8 @@ impl ControllerConfig {
                             format!("gains are per joint name: {}", joint_list(robot)),
                         )
                     })?;
-                    kp[i] = positive(src, &format!("{key}.kp"), &g.kp)?;
-                    kd[i] = positive(src, &format!("{key}.kd"), &g.kd)?;
+                    kp[i] = src.within(&format!("{key}.kp"), &g.kp, &GAIN)?;
+                    kd[i] = src.within(&format!("{key}.kd"), &g.kd, &GAIN)?;
                 }
                 if let Some(i) = kp.iter().position(|v| v.is_nan()) {
                     let name = &robot.joints[i].name;
@@ -339,19 +388,28 @@ impl ControllerConfig {
 
     /// The controller's model: the robot with the configured error.
     pub fn model(&self, src: &Source, robot: &Robot) -> Result<Robot, ConfigError> {
-        let scale = positive(src, "controller.model.mass_scale", &self.model.mass_scale)?;
+        let scale = src.within(
+            "controller.model.mass_scale",
+            &self.model.mass_scale,
+            &MASS_SCALE,
+        )?;
         let m = &self.model;
-        if !(m.payload_kg.is_finite() && m.payload_kg >= 0.0) {
-            return Err(src.error(
-                None,
-                "controller.model.payload_kg",
-                "must be >= 0",
-                "a mass in kg",
-            ));
+        let payload_kg = src.within(
+            "controller.model.payload_kg",
+            &m.payload_kg,
+            &MODEL_PAYLOAD_KG,
+        )?;
+        for v in m.payload_xyz.get_ref() {
+            src.bounded(
+                "controller.model.payload_xyz",
+                span_of(&m.payload_xyz),
+                *v,
+                &MODEL_PAYLOAD_XYZ_M,
+            )?;
         }
         let scaled = robot.with_scaled_inertia(scale);
-        Ok(if m.payload_kg > 0.0 {
-            scaled.with_payload(m.payload_kg, &Vector3::from(m.payload_xyz))
+        Ok(if payload_kg > 0.0 {
+            scaled.with_payload(payload_kg, &Vector3::from(*m.payload_xyz.get_ref()))
         } else {
             scaled
         })
@@ -367,9 +425,21 @@ impl ControllerConfig {
             LawName::Anlct => {
                 let a = &self.adaptation;
                 let adaptation = Adaptation {
-                    gamma_m: positive(src, "controller.adaptation.gamma_m", &a.gamma_m)?,
-                    gamma_c: positive(src, "controller.adaptation.gamma_c", &a.gamma_c)?,
-                    epsilon: positive(src, "controller.adaptation.epsilon", &a.epsilon)?,
+                    gamma_m: src.within(
+                        "controller.adaptation.gamma_m",
+                        &a.gamma_m,
+                        &ADAPTATION,
+                    )?,
+                    gamma_c: src.within(
+                        "controller.adaptation.gamma_c",
+                        &a.gamma_c,
+                        &ADAPTATION,
+                    )?,
+                    epsilon: src.within(
+                        "controller.adaptation.epsilon",
+                        &a.epsilon,
+                        &ADAPTATION,
+                    )?,
                     initial: match a.initial {
                         InitialName::Zero => InitialEstimate::Zero,
                         InitialName::True | InitialName::Model => InitialEstimate::Model,
@@ -459,7 +529,7 @@ impl ReferenceConfig {
                         "the paper uses omega = 2, 4, 6 and 8 rad/s",
                     )
                 })?;
-                let omega = positive(src, "reference.omega", omega)?;
+                let omega = src.within("reference.omega", omega, &OMEGA)?;
                 Ok(Reference::paper_fig5(n, paper()?, omega))
             }
             ReferenceKind::Joints => {
@@ -483,27 +553,45 @@ impl ReferenceConfig {
                                 "split the motion into two experiments",
                             ));
                         }
-                        (Some(m), true) => JointReference::Quintic(Quintic {
-                            from: m.from,
-                            to: m.to,
-                            start: m.start,
-                            duration: positive(
-                                src,
-                                "reference.joint.quintic.duration",
-                                &m.duration,
-                            )?,
-                        }),
+                        (Some(m), true) => {
+                            let key = "reference.joint.quintic";
+                            JointReference::Quintic(Quintic {
+                                from: src.within(&format!("{key}.from"), &m.from, &POSITION)?,
+                                to: src.within(&format!("{key}.to"), &m.to, &POSITION)?,
+                                start: src.within(&format!("{key}.start"), &m.start, &TIME_S)?,
+                                duration: src.within(
+                                    &format!("{key}.duration"),
+                                    &m.duration,
+                                    &MOTION_S,
+                                )?,
+                            })
+                        }
                         (None, _) => JointReference::Sines {
-                            offset: j.offset,
+                            offset: src.within("reference.joint.offset", &j.offset, &POSITION)?,
                             terms: j
                                 .sines
                                 .iter()
-                                .map(|s| Sine {
-                                    amplitude: s.amplitude,
-                                    omega: s.omega,
-                                    phase: s.phase,
+                                .map(|s| {
+                                    let key = "reference.joint.sines";
+                                    Ok(Sine {
+                                        amplitude: src.within(
+                                            &format!("{key}.amplitude"),
+                                            &s.amplitude,
+                                            &POSITION,
+                                        )?,
+                                        omega: src.within(
+                                            &format!("{key}.omega"),
+                                            &s.omega,
+                                            &SINE_OMEGA,
+                                        )?,
+                                        phase: src.within(
+                                            &format!("{key}.phase"),
+                                            &s.phase,
+                                            &POSITION,
+                                        )?,
+                                    })
                                 })
-                                .collect(),
+                                .collect::<Result<_, ConfigError>>()?,
                         },
                     });
                 }

@@ -112,7 +112,7 @@ fn non_positive_gains_are_located() {
         &[
             "test.toml:5:",
             "controller.gains.elbow.kp",
-            "must be positive",
+            "-500 is out of range: allowed 1e-6 to 1e9",
         ],
     );
 }
@@ -202,7 +202,10 @@ sines = [{ amplitude = 0.2, omega = 3.0 }, { amplitude = 0.05, omega = 9.0, phas
     );
     assert_error(
         &text.replace("duration = 2.0", "duration = 0.0"),
-        &["quintic.duration", "must be positive"],
+        &[
+            "quintic.duration",
+            "0 is out of range: allowed 0.001 to 1e6 s",
+        ],
     );
 }
 

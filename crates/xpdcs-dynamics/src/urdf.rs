@@ -17,6 +17,21 @@ use crate::spatial::{Inertia, Transform};
 /// Relative tolerance of the physical-consistency checks on inertia tensors.
 const INERTIA_TOLERANCE: f64 = 1e-9;
 
+/// A link's mass, kg: from a sensor's gram to a gantry's hundred tonnes.
+pub const MASS_KG: (f64, f64) = (1e-6, 1e5);
+
+/// The largest magnitude of an inertia entry, kg m^2.
+pub const MAX_INERTIA: f64 = 1e6;
+
+/// The largest magnitude of a length (xyz) in the file, m; angles (rpy) are bounded by 1e3 rad.
+pub const MAX_LENGTH_M: f64 = 100.0;
+
+/// The largest magnitude of a joint limit (rad or m, N m or N, rad/s or m/s).
+pub const MAX_LIMIT: f64 = 1e6;
+
+/// The most moving joints a robot may have (a network has at most 32 transputers).
+pub const MAX_DOF: usize = 31;
+
 impl Robot {
     /// Load and validate a URDF file.
     pub fn from_urdf_file(path: impl AsRef<Path>) -> Result<Robot, UrdfError> {
@@ -52,6 +67,12 @@ impl Robot {
             path,
             source: &source,
             urdf: &parsed,
+            link_index: parsed
+                .links
+                .iter()
+                .enumerate()
+                .map(|(i, l)| (l.name.as_str(), i))
+                .collect(),
         }
         .build()
     }
@@ -77,8 +98,19 @@ struct JointSource {
     has_limit: bool,
 }
 
-fn line_of(doc: &roxmltree::Document, node: roxmltree::Node) -> u32 {
-    doc.text_pos_at(node.range().start).row
+/// 1-based line of a node. roxmltree's own `text_pos_at` rescans the text from its start,
+/// which makes a pass over every element quadratic; this is a binary search.
+struct Lines(Vec<usize>);
+
+impl Lines {
+    fn new(text: &str) -> Lines {
+        Lines(text.match_indices('\n').map(|(i, _)| i).collect())
+    }
+
+    fn of(&self, node: roxmltree::Node) -> u32 {
+        let offset = node.range().start;
+        (self.0.partition_point(|&nl| nl < offset) + 1) as u32
+    }
 }
 
 /// `<joint name="elbow">`, or the bare tag where there is no name.
@@ -127,13 +159,14 @@ impl SourceMap {
             return Err(UrdfError::new(
                 Kind::Xml,
                 path,
-                Some(line_of(&doc, root)),
+                Some(Lines::new(text).of(root)),
                 format!("<{}>", root.tag_name().name()),
                 "the root element must be <robot>",
                 "a URDF file is one <robot name=\"...\"> holding <link> and <joint> elements",
             ));
         }
-        check_vectors(&doc, path)?;
+        let lines = Lines::new(text);
+        check_vectors(&doc, &lines, path)?;
 
         let mut map = SourceMap::default();
         for node in root.children().filter(roxmltree::Node::is_element) {
@@ -141,7 +174,7 @@ impl SourceMap {
             if tag != "link" && tag != "joint" {
                 continue;
             }
-            let line = line_of(&doc, node);
+            let line = lines.of(node);
             let name = node.attribute("name").ok_or_else(|| {
                 UrdfError::new(
                     Kind::Parse,
@@ -190,7 +223,7 @@ impl SourceMap {
 }
 
 /// Every xyz/rpy attribute holds exactly three numbers (urdf-rs drops non-numeric extras).
-fn check_vectors(doc: &roxmltree::Document, path: &Path) -> Result<(), UrdfError> {
+fn check_vectors(doc: &roxmltree::Document, lines: &Lines, path: &Path) -> Result<(), UrdfError> {
     for node in doc.descendants().filter(roxmltree::Node::is_element) {
         if !matches!(node.tag_name().name(), "origin" | "axis") {
             continue;
@@ -200,21 +233,26 @@ fn check_vectors(doc: &roxmltree::Document, path: &Path) -> Result<(), UrdfError
                 continue;
             };
             let items: Vec<&str> = value.split_whitespace().collect();
-            let numeric = items
-                .iter()
-                .all(|s| s.parse::<f64>().is_ok_and(f64::is_finite));
+            let largest = if attr == "xyz" { MAX_LENGTH_M } else { 1e3 };
+            let numeric = items.iter().all(|s| {
+                s.parse::<f64>()
+                    .is_ok_and(|v| v.is_finite() && v.abs() <= largest)
+            });
             if items.len() != 3 || !numeric {
                 let owner = node.parent_element().map(describe).unwrap_or_default();
                 return Err(UrdfError::new(
                     Kind::VectorLength,
                     path,
-                    Some(line_of(doc, node)),
+                    Some(lines.of(node)),
                     format!("<{} {attr}=\"{value}\"> in {owner}", node.tag_name().name()),
                     format!(
-                        "{attr} must be three finite numbers, found {} item(s)",
+                        "{attr} must be three finite numbers of magnitude at most {largest}, found {} item(s): {value}",
                         items.len()
                     ),
-                    format!("write {attr}=\"x y z\" with exactly three numbers"),
+                    format!(
+                        "write {attr}=\"x y z\" with exactly three numbers ({})",
+                        if attr == "xyz" { "metres" } else { "radians" }
+                    ),
                 ));
             }
         }
@@ -233,6 +271,8 @@ struct Builder<'a> {
     path: &'a Path,
     source: &'a SourceMap,
     urdf: &'a urdf_rs::Robot,
+    /// Each link's index in `urdf.links`, so that looking links up stays linear overall.
+    link_index: BTreeMap<&'a str, usize>,
 }
 
 impl Builder<'_> {
@@ -384,12 +424,10 @@ impl Builder<'_> {
             }
             return Ok(None);
         }
-        let link = self
-            .urdf
-            .links
-            .iter()
-            .find(|l| l.name == name)
-            .expect("chain() checked every link exists");
+        let link = &self.urdf.links[*self
+            .link_index
+            .get(name)
+            .expect("chain() checked every link exists")];
         let inertial = &link.inertial;
         let mass = inertial.mass.value;
         let i = &inertial.inertia;
@@ -399,12 +437,15 @@ impl Builder<'_> {
         if !moved && mass == 0.0 && all_zero {
             return Ok(None); // a massless frame written with an explicit zero <inertial>
         }
-        if !(mass.is_finite() && mass > 0.0) {
+        if !(mass.is_finite() && mass >= MASS_KG.0 && mass <= MASS_KG.1) {
             return Err(self.link_error(
                 name,
                 Kind::BadMass,
-                format!("mass {mass} kg is not positive"),
-                "set <mass value> to the link's mass in kg (> 0), or drop <inertial> from a massless frame".into(),
+                format!(
+                    "mass {mass} kg is out of range: allowed {:e} to {:e} kg",
+                    MASS_KG.0, MASS_KG.1
+                ),
+                "set <mass value> to the link's mass in kg, or drop <inertial> from a massless frame".into(),
             ));
         }
         let tensor = Matrix3::new(
@@ -431,11 +472,14 @@ impl Builder<'_> {
             tensor[(0, 2)],
             tensor[(1, 2)]
         );
-        if tensor.iter().any(|v| !v.is_finite()) {
+        if tensor
+            .iter()
+            .any(|v| !(v.is_finite() && v.abs() <= MAX_INERTIA))
+        {
             return Err(self.link_error(
                 name,
                 Kind::InertiaNotPositiveDefinite,
-                format!("inertia has a non-finite entry ({listed})"),
+                format!("inertia has an entry that is not finite or above {MAX_INERTIA:e} in magnitude ({listed})"),
                 "write finite numbers in kg m^2".into(),
             ));
         }
@@ -510,7 +554,21 @@ impl Builder<'_> {
                     "add <limit lower=\"..\" upper=\"..\" effort=\"..\" velocity=\"..\"/>, or make it continuous".into(),
                 ));
             }
-            _ if l.lower > l.upper || l.lower.is_nan() || l.upper.is_nan() => {
+            _ if [l.lower, l.upper, l.effort, l.velocity]
+                .iter()
+                .any(|v| !(v.is_finite() && v.abs() <= MAX_LIMIT)) =>
+            {
+                return Err(self.joint_error(
+                    &joint.name,
+                    Kind::BadLimit,
+                    format!(
+                        "limit lower={} upper={} effort={} velocity={} has a value that is not finite or above {MAX_LIMIT:e} in magnitude",
+                        l.lower, l.upper, l.effort, l.velocity
+                    ),
+                    "write the limits in rad (or m), N m (or N) and rad/s (or m/s)".into(),
+                ));
+            }
+            _ if l.lower > l.upper => {
                 return Err(self.joint_error(
                     &joint.name,
                     Kind::BadLimit,
@@ -591,6 +649,18 @@ impl Builder<'_> {
                 parent_joint: Some(urdf_joint.name.clone()),
                 parent_link: Some(urdf_joint.parent.link.clone()),
             });
+        }
+        if joints.len() > MAX_DOF {
+            return Err(self.error(
+                Kind::NotAChain,
+                None,
+                format!("<robot name=\"{}\">", self.urdf.name),
+                format!(
+                    "the chain has {} moving joints, more than the {MAX_DOF} a robot may have",
+                    joints.len()
+                ),
+                "a network has at most 32 transputers, one per joint besides the controller".into(),
+            ));
         }
         if joints.is_empty() {
             return Err(self.error(

@@ -84,7 +84,12 @@ const CASES: &[(&str, Kind, Option<u32>, &str)] = &[
         Some(9),
         "floating",
     ),
-    ("zero_mass.urdf", Kind::BadMass, Some(7), "not positive"),
+    (
+        "zero_mass.urdf",
+        Kind::BadMass,
+        Some(7),
+        "mass 0 kg is out of range",
+    ),
     ("not_xml.urdf", Kind::Xml, Some(13), "not well-formed XML"),
     ("arm.urdf.xacro", Kind::Xacro, None, "xacro"),
 ];

@@ -24,7 +24,7 @@ use xpdcs_control::{Controller, Reference};
 use xpdcs_dynamics::Robot;
 use xpdcs_dynamics::nalgebra::Vector3;
 use xpdcs_plant::{ArmModel, DEFAULT_SUBSTEPS, DriveParams, Payload, PlantSettings, SensorParams};
-use xpdcs_toml::{ConfigError, Source, Spanned, span_of};
+use xpdcs_toml::{Bound, ConfigError, Source, Spanned, span_of};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -34,50 +34,171 @@ pub enum ModelName {
     Analytic,
 }
 
+/// A drive parameter's key and its allowed range (link-side units, as in
+/// `xpdcs_plant::DriveParams`).
+type DriveKey = (&'static str, Bound);
+
+pub const DRIVE_KEYS: [DriveKey; 10] = [
+    (
+        "torque_limit",
+        Bound::new(
+            1e-3,
+            1e7,
+            "N m",
+            "the link-side torque limit; inf (the default) for none",
+        ),
+    ),
+    (
+        "gear_ratio",
+        Bound::new(1.0, 1e4, "", "N:1, 1 for direct drive"),
+    ),
+    (
+        "rotor_inertia",
+        Bound::new(
+            0.0,
+            10.0,
+            "kg m^2",
+            "motor-side rotor inertia; needs a stiffness when geared",
+        ),
+    ),
+    (
+        "viscous",
+        Bound::new(0.0, 1e5, "N m s/rad", "viscous friction"),
+    ),
+    ("coulomb", Bound::new(0.0, 1e5, "N m", "Coulomb friction")),
+    (
+        "backlash",
+        Bound::new(0.0, 0.1, "rad", "half-width of the gear's dead zone"),
+    ),
+    (
+        "stiffness",
+        Bound::new(0.0, 1e9, "N m/rad", "gear stiffness at the link"),
+    ),
+    (
+        "damping",
+        Bound::new(0.0, 1e6, "N m s/rad", "gear damping at the link"),
+    ),
+    (
+        "ripple",
+        Bound::new(0.0, 0.5, "", "torque ripple as a fraction of the torque"),
+    ),
+    (
+        "ripple_cycles",
+        Bound::new(
+            0.0,
+            1e4,
+            "per rev",
+            "ripple cycles per revolution of the joint",
+        ),
+    ),
+];
+
+/// A drive's table: a preset to start from, then any of [`DRIVE_KEYS`] over it.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DriveTable {
     #[serde(default)]
-    pub preset: Option<String>,
-    pub torque_limit: Option<f64>,
-    pub gear_ratio: Option<f64>,
-    pub rotor_inertia: Option<f64>,
-    pub viscous: Option<f64>,
-    pub coulomb: Option<f64>,
-    pub backlash: Option<f64>,
-    pub stiffness: Option<f64>,
-    pub damping: Option<f64>,
-    pub ripple: Option<f64>,
-    pub ripple_cycles: Option<f64>,
+    pub preset: Option<Spanned<String>>,
+    pub torque_limit: Option<Spanned<f64>>,
+    pub gear_ratio: Option<Spanned<f64>>,
+    pub rotor_inertia: Option<Spanned<f64>>,
+    pub viscous: Option<Spanned<f64>>,
+    pub coulomb: Option<Spanned<f64>>,
+    pub backlash: Option<Spanned<f64>>,
+    pub stiffness: Option<Spanned<f64>>,
+    pub damping: Option<Spanned<f64>>,
+    pub ripple: Option<Spanned<f64>>,
+    pub ripple_cycles: Option<Spanned<f64>>,
 }
 
 /// A drive: a preset's name, or a table (optionally starting from a preset).
-#[derive(Debug, Clone, Deserialize)]
-#[serde(untagged)]
+#[derive(Debug, Clone)]
 pub enum DriveSpec {
     Preset(String),
-    Table(DriveTable),
+    Table(Box<DriveTable>),
 }
 
+impl<'de> Deserialize<'de> for DriveSpec {
+    // By hand rather than `untagged`, so that a table's own errors (an unknown key, a string
+    // for a number) reach the user instead of "did not match any variant".
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Spec;
+        impl<'de> serde::de::Visitor<'de> for Spec {
+            type Value = DriveSpec;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                write!(
+                    f,
+                    "a drive preset ({}) or a table of drive parameters",
+                    DriveParams::PRESETS.join(", ")
+                )
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<DriveSpec, E> {
+                Ok(DriveSpec::Preset(v.to_string()))
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> Result<DriveSpec, A::Error> {
+                DriveTable::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+                    .map(|t| DriveSpec::Table(Box::new(t)))
+            }
+        }
+        d.deserialize_any(Spec)
+    }
+}
+
+/// Encoder counts per revolution: 0 is exact.
+pub const COUNTS_PER_REV: Bound = Bound::new(
+    0.0,
+    1e9,
+    "counts/rev",
+    "0 is exact; an encoder has at least 1 count per revolution",
+);
+pub const VELOCITY_CUTOFF_HZ: Bound = Bound::new(0.0, 1e6, "Hz", "0 is the true velocity");
+pub const SENSOR_DELAY_S: Bound = Bound::new(0.0, 1.0, "s", "0 is no delay");
+
 #[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(
+    deny_unknown_fields,
+    expecting = "a sensor table, e.g. { counts_per_rev = 376000.0, velocity_cutoff_hz = 200.0, delay_s = 0.0 }"
+)]
 pub struct SensorTable {
-    #[serde(default)]
-    pub counts_per_rev: f64,
-    #[serde(default)]
-    pub velocity_cutoff_hz: f64,
-    #[serde(default)]
-    pub delay_s: f64,
+    pub counts_per_rev: Option<Spanned<f64>>,
+    pub velocity_cutoff_hz: Option<Spanned<f64>>,
+    pub delay_s: Option<Spanned<f64>>,
 }
 
+pub const PAYLOAD_MASS_KG: Bound = Bound::new(1e-3, 1e4, "kg", "the payload's mass");
+pub const PAYLOAD_ATTACH_S: Bound = Bound::new(
+    0.0,
+    1e6,
+    "s",
+    "when the tool picks it up, from the run's start",
+);
+pub const PAYLOAD_XYZ_M: Bound = Bound::new(
+    -100.0,
+    100.0,
+    "m",
+    "a position in the last moving link's frame",
+);
+
 #[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(
+    deny_unknown_fields,
+    expecting = "a payload table, e.g. { mass_kg = 2.0, attach_s = 5.0 }"
+)]
 pub struct PayloadTable {
     pub mass_kg: Spanned<f64>,
-    pub attach_s: f64,
+    pub attach_s: Spanned<f64>,
     /// In the last moving link's frame; default: the tool frame (the last URDF link).
-    pub link_xyz: Option<[f64; 3]>,
+    pub link_xyz: Option<Spanned<[f64; 3]>>,
 }
+
+/// Integration substeps per control period.
+pub const SUBSTEPS: std::ops::RangeInclusive<usize> = 1..=1000;
+
+/// Simulated seconds of a run (its memory is checked against the topology's rate too).
+pub const DURATION_S: Bound = Bound::new(1e-3, 1e6, "s", "a run's simulated seconds");
 
 /// `[plant]`.
 #[derive(Debug, Clone, Deserialize, Default)]
@@ -152,11 +273,16 @@ impl PlantConfig {
             ModelName::Analytic => ArmModel::Analytic,
         };
         if let Some(s) = &self.substeps {
-            if *s.get_ref() == 0 {
+            if !SUBSTEPS.contains(s.get_ref()) {
                 return Err(src.error(
                     span_of(s),
                     "plant.substeps",
-                    "must be at least 1",
+                    format!(
+                        "{} is out of range: allowed {} to {}",
+                        s.get_ref(),
+                        SUBSTEPS.start(),
+                        SUBSTEPS.end()
+                    ),
                     format!("{DEFAULT_SUBSTEPS} is the measured default"),
                 ));
             }
@@ -166,79 +292,110 @@ impl PlantConfig {
         for (name, spec) in &self.drives {
             let key = format!("plant.drives.{name}");
             let j = joint_index(src, robot, &key, name, span_of(spec))?;
-            let preset = |p: &str| {
-                DriveParams::preset(p).ok_or_else(|| {
-                    src.error(
-                        span_of(spec),
-                        &key,
-                        format!("unknown drive preset '{p}'"),
-                        format!("use one of: {}", DriveParams::PRESETS.join(", ")),
-                    )
-                })
-            };
-            settings.drives[j] = match spec.get_ref() {
-                DriveSpec::Preset(p) => preset(p)?,
-                DriveSpec::Table(t) => {
-                    let mut d = match &t.preset {
-                        Some(p) => preset(p)?,
-                        None => DriveParams::IDEAL,
-                    };
-                    let fields = [
-                        (t.torque_limit, &mut d.torque_limit),
-                        (t.gear_ratio, &mut d.gear_ratio),
-                        (t.rotor_inertia, &mut d.rotor_inertia),
-                        (t.viscous, &mut d.viscous),
-                        (t.coulomb, &mut d.coulomb),
-                        (t.backlash, &mut d.backlash),
-                        (t.stiffness, &mut d.stiffness),
-                        (t.damping, &mut d.damping),
-                        (t.ripple, &mut d.ripple),
-                        (t.ripple_cycles, &mut d.ripple_cycles),
-                    ];
-                    for (value, slot) in fields {
-                        if let Some(v) = value {
-                            *slot = v;
-                        }
-                    }
-                    d
-                }
-            };
+            settings.drives[j] = drive(src, &key, spec)?;
         }
         for (name, table) in &self.sensors {
             let key = format!("plant.sensors.{name}");
             let j = joint_index(src, robot, &key, name, span_of(table))?;
             let t = table.get_ref();
-            if [t.counts_per_rev, t.velocity_cutoff_hz, t.delay_s]
-                .iter()
-                .any(|v| !v.is_finite() || *v < 0.0)
-            {
+            let value = |field: &str, v: &Option<Spanned<f64>>, bound: &Bound| match v {
+                Some(v) => src.within(&format!("{key}.{field}"), v, bound),
+                None => Ok(0.0),
+            };
+            let counts_per_rev = value("counts_per_rev", &t.counts_per_rev, &COUNTS_PER_REV)?;
+            if counts_per_rev > 0.0 && counts_per_rev < 1.0 {
+                let span = t.counts_per_rev.as_ref().and_then(span_of);
                 return Err(src.error(
-                    span_of(table),
-                    &key,
-                    "sensor values must be >= 0",
-                    "0 means exact (no quantization, true velocity, no delay)",
+                    span,
+                    format!("{key}.counts_per_rev"),
+                    format!("{counts_per_rev} counts per revolution is less than one count"),
+                    COUNTS_PER_REV.hint,
                 ));
             }
             settings.sensors[j] = SensorParams {
-                counts_per_rev: t.counts_per_rev,
-                velocity_cutoff_hz: t.velocity_cutoff_hz,
-                delay_s: t.delay_s,
+                counts_per_rev,
+                velocity_cutoff_hz: value(
+                    "velocity_cutoff_hz",
+                    &t.velocity_cutoff_hz,
+                    &VELOCITY_CUTOFF_HZ,
+                )?,
+                delay_s: value("delay_s", &t.delay_s, &SENSOR_DELAY_S)?,
             };
         }
         if let Some(p) = &self.payload {
-            let mass = src.positive("plant.payload.mass_kg", &p.mass_kg)?;
-            let position = match p.link_xyz {
-                Some(xyz) => Vector3::from(xyz),
+            let mass = src.within("plant.payload.mass_kg", &p.mass_kg, &PAYLOAD_MASS_KG)?;
+            let attach_s = src.within("plant.payload.attach_s", &p.attach_s, &PAYLOAD_ATTACH_S)?;
+            let position = match &p.link_xyz {
+                Some(xyz) => {
+                    for v in xyz.get_ref() {
+                        src.bounded("plant.payload.link_xyz", span_of(xyz), *v, &PAYLOAD_XYZ_M)?;
+                    }
+                    Vector3::from(*xyz.get_ref())
+                }
                 None => tool_position(robot),
             };
             settings.payload = Some(Payload {
                 mass_kg: mass,
                 position,
-                attach_s: p.attach_s,
+                attach_s,
             });
         }
         Ok(settings)
     }
+}
+
+/// One joint's drive: a preset, or a table of parameters over a preset, each in its range.
+fn drive(src: &Source, key: &str, spec: &Spanned<DriveSpec>) -> Result<DriveParams, ConfigError> {
+    let preset = |p: &str, span| {
+        DriveParams::preset(p).ok_or_else(|| {
+            src.error(
+                span,
+                key,
+                format!("unknown drive preset '{p}'"),
+                format!("use one of: {}", DriveParams::PRESETS.join(", ")),
+            )
+        })
+    };
+    let t = match spec.get_ref() {
+        DriveSpec::Preset(p) => return preset(p, span_of(spec)),
+        DriveSpec::Table(t) => t,
+    };
+    let mut d = match &t.preset {
+        Some(p) => preset(p.get_ref(), span_of(p))?,
+        None => DriveParams::IDEAL,
+    };
+    let fields = [
+        (&t.torque_limit, &mut d.torque_limit),
+        (&t.gear_ratio, &mut d.gear_ratio),
+        (&t.rotor_inertia, &mut d.rotor_inertia),
+        (&t.viscous, &mut d.viscous),
+        (&t.coulomb, &mut d.coulomb),
+        (&t.backlash, &mut d.backlash),
+        (&t.stiffness, &mut d.stiffness),
+        (&t.damping, &mut d.damping),
+        (&t.ripple, &mut d.ripple),
+        (&t.ripple_cycles, &mut d.ripple_cycles),
+    ];
+    for ((value, slot), (name, bound)) in fields.into_iter().zip(&DRIVE_KEYS) {
+        if let Some(v) = value {
+            // inf is how a file says "no torque limit".
+            let unlimited = *name == "torque_limit" && *v.get_ref() == f64::INFINITY;
+            *slot = if unlimited {
+                f64::INFINITY
+            } else {
+                src.within(&format!("{key}.{name}"), v, bound)?
+            };
+        }
+    }
+    if d.is_two_mass() && d.stiffness <= 0.0 {
+        return Err(src.error(
+            span_of(spec),
+            key,
+            "a geared drive with rotor inertia needs a gear stiffness",
+            "add stiffness = <N m/rad at the link>, e.g. 3.0e4 as in the fanuc-47 preset, or set rotor_inertia = 0.0",
+        ));
+    }
+    Ok(d)
 }
 
 /// The last URDF link's origin in the last moving body's frame (the tool flange).
@@ -302,7 +459,7 @@ impl Experiment {
             )
         })?;
         let duration_s = match &cfg.duration_s {
-            Some(d) => src.positive("duration_s", d)?,
+            Some(d) => src.within("duration_s", d, &DURATION_S)?,
             None => 10.0,
         };
         Ok(Experiment {

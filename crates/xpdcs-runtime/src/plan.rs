@@ -77,9 +77,16 @@ pub struct Plan {
     pub logging: bool,
 }
 
-/// The most samples a run may keep in memory (its trajectory and commands, for the
-/// summary and the fingerprint): 16 bytes per joint and sample, 1 GiB.
-pub const MAX_SAMPLES: u64 = 1 << 26;
+/// The most memory a run may keep for its records (trajectory, commands, delays and
+/// latencies, for the summary and the fingerprint), all reserved before it starts.
+pub const MAX_RECORD_BYTES: u64 = 4 << 30;
+
+/// Bytes a run keeps per cycle: per joint its position, command and apply delay; per
+/// channel its emulated and host latency and one host time per hop; the release jitter.
+pub fn record_bytes_per_cycle(joints: usize, hops_per_channel: impl Iterator<Item = usize>) -> u64 {
+    let per_channel: usize = hops_per_channel.map(|hops| 16 + 8 * hops).sum();
+    (24 * joints + 8 + per_channel) as u64
+}
 
 impl Plan {
     /// The plan of a run of `duration_s`. Fails, before any actor exists, on what a run
@@ -154,12 +161,21 @@ impl Plan {
                 1.0 / t.rate_hz
             )));
         }
-        let samples = cycles * topology.actuators.len() as f64;
-        if samples > MAX_SAMPLES as f64 {
+        let per_cycle = record_bytes_per_cycle(
+            topology.actuators.len(),
+            channels.iter().map(|c| c.hops.len()),
+        );
+        let bytes = cycles * per_cycle as f64;
+        if bytes > MAX_RECORD_BYTES as f64 {
+            let longest = (MAX_RECORD_BYTES / per_cycle) as f64 / t.rate_hz;
             return Err(RunError::input(format!(
-                "a run of {cycles:.0} cycles of {} joints keeps {samples:.0} samples, more than the {MAX_SAMPLES} a run may hold in memory: shorten the duration to at most {:.0} s",
+                "a run of {duration_s} s at {} Hz is {cycles:.0} cycles x {per_cycle} bytes of records ({} joints, {} channels) = {:.1} GiB, more than the {} GiB a run may hold: shorten the duration to at most {} s",
+                t.rate_hz,
                 topology.actuators.len(),
-                MAX_SAMPLES as f64 / topology.actuators.len() as f64 / t.rate_hz
+                channels.len(),
+                bytes / (1u64 << 30) as f64,
+                MAX_RECORD_BYTES >> 30,
+                xpdcs_toml::readable(longest.floor().max(longest.min(1.0)))
             )));
         }
         let cycles = cycles as u64;

@@ -59,6 +59,19 @@ pub fn plan(
             experiment.controller.kind().as_str()
         )));
     }
+    // The drives' stiffness against the integration step: known only with the topology's rate.
+    let h = plan.period() / experiment.plant.substeps as f64;
+    for (joint, drive) in experiment.robot.joints.iter().zip(&experiment.plant.drives) {
+        drive.check(h).map_err(|e| {
+            RunError::input(format!(
+                "{}: plant.drives.{}: {e} (plant.substeps is {} at {} Hz)",
+                experiment.source.display(),
+                joint.name,
+                experiment.plant.substeps,
+                plan.clock.rate_hz
+            ))
+        })?;
+    }
     Ok(Arc::new(plan))
 }
 

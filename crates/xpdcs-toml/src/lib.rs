@@ -38,6 +38,57 @@ impl fmt::Display for ConfigError {
 
 impl std::error::Error for ConfigError {}
 
+/// The closed range a number of a file must lie in, stated in its error: every number is
+/// finite and physically meaningful before anything is built from it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bound {
+    pub min: f64,
+    pub max: f64,
+    /// The unit, for the message (`"s"`, `"kg"`, `""`).
+    pub unit: &'static str,
+    /// What the value means or how to choose it.
+    pub hint: &'static str,
+}
+
+impl Bound {
+    pub const fn new(min: f64, max: f64, unit: &'static str, hint: &'static str) -> Bound {
+        Bound {
+            min,
+            max,
+            unit,
+            hint,
+        }
+    }
+
+    /// Finite and within `min..=max`.
+    pub fn admits(&self, value: f64) -> bool {
+        value.is_finite() && value >= self.min && value <= self.max
+    }
+
+    /// "allowed 0.001 to 100000 s".
+    pub fn describe(&self) -> String {
+        let unit = if self.unit.is_empty() {
+            String::new()
+        } else {
+            format!(" {}", self.unit)
+        };
+        format!(
+            "allowed {} to {}{unit}",
+            readable(self.min),
+            readable(self.max)
+        )
+    }
+}
+
+/// A number as a person writes it: plain in 0.001..1e6, scientific outside.
+pub fn readable(v: f64) -> String {
+    if v == 0.0 || (1e-3..1e6).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// The text of a TOML file, to turn byte spans into lines and columns.
 #[derive(Debug, Clone, Copy)]
 pub struct Source<'a> {
@@ -110,6 +161,36 @@ impl Source<'_> {
             };
             self.error(e.span(), "", message, hint)
         })
+    }
+
+    /// `value` checked against `bound`, as a located error naming the allowed range.
+    pub fn bounded(
+        &self,
+        key: &str,
+        span: Option<Range<usize>>,
+        value: f64,
+        bound: &Bound,
+    ) -> Result<f64, ConfigError> {
+        if bound.admits(value) {
+            Ok(value)
+        } else {
+            Err(self.error(
+                span,
+                key,
+                format!("{} is out of range: {}", readable(value), bound.describe()),
+                bound.hint,
+            ))
+        }
+    }
+
+    /// A spanned value checked against `bound`.
+    pub fn within(
+        &self,
+        key: &str,
+        value: &Spanned<f64>,
+        bound: &Bound,
+    ) -> Result<f64, ConfigError> {
+        self.bounded(key, span_of(value), *value.get_ref(), bound)
     }
 
     /// A value that must be positive and finite.

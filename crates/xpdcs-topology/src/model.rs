@@ -29,7 +29,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
-use xpdcs_toml::{ConfigError, Source, Spanned, span_of, unspanned};
+use xpdcs_toml::{Bound, ConfigError, Source, Spanned, span_of, unspanned};
 
 use crate::processor::Processor;
 use xpdcs_time::{Clock, Ns, at_least_one, ns};
@@ -39,6 +39,26 @@ pub const ACK_BITS: f64 = 2.0;
 
 /// An INMOS T800 has four links.
 pub const PORTS_PER_NODE: usize = 4;
+
+/// The sampling rate of a network.
+pub const RATE_HZ: Bound = Bound::new(1.0, 1e5, "Hz", "the paper's network samples at 800 Hz");
+
+/// A link's bit rate: T800 links ran at 5, 10 or 20 Mbit/s.
+pub const LINK_MBPS: Bound =
+    Bound::new(1e-3, 1e3, "Mbit/s", "T800 links ran at 5, 10 or 20 Mbit/s");
+
+/// The most transputers a network may have: every actor notifies the engine's one wake-up
+/// event, and iceoryx2 services are sized for this many.
+pub const MAX_NODES: usize = 32;
+
+/// The most joints a topology may drive (one actuator each, beside the controller).
+pub const MAX_JOINTS: usize = MAX_NODES - 1;
+
+/// The longest node name (names become iceoryx2 service names).
+pub const MAX_NAME_LEN: usize = 32;
+
+/// The deepest buffered channel.
+pub const MAX_DEPTH: usize = 1024;
 
 /// What a transputer does in the network.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Deserialize)]
@@ -117,7 +137,10 @@ pub struct Protocol {
 
 /// Which joint an actuator drives: a chain index or a URDF joint name.
 #[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
-#[serde(untagged)]
+#[serde(
+    untagged,
+    expecting = "a joint: its chain index (0, 1, ..) or its URDF joint name (\"elbow\")"
+)]
 pub enum JointRef {
     Index(usize),
     Name(String),
@@ -344,18 +367,30 @@ struct Validator<'a> {
 impl Validator<'_> {
     fn topology(&self, file: TopologyFile) -> Result<Topology, ConfigError> {
         let src = &self.src;
-        let rate_hz = src.positive("rate_hz", &file.rate_hz)?;
-        let default_mbps = src.positive("link_mbps", &file.link_mbps)?;
+        let rate_hz = src.within("rate_hz", &file.rate_hz, &RATE_HZ)?;
+        let default_mbps = src.within("link_mbps", &file.link_mbps, &LINK_MBPS)?;
+        if let Some(extra) = file.node.get(MAX_NODES) {
+            return Err(src.error(
+                span_of(&extra.name),
+                "node",
+                format!(
+                    "{} nodes, more than the {MAX_NODES} a network may have",
+                    file.node.len()
+                ),
+                "remove nodes; the paper's networks have a handful of transputers",
+            ));
+        }
         let mut nodes: Vec<Node> = Vec::with_capacity(file.node.len());
         let mut by_name: BTreeMap<String, NodeId> = BTreeMap::new();
         for n in &file.node {
             let name = n.name.get_ref();
-            if name.is_empty() || name.contains(':') || name.contains('/') {
+            let usable = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == '-';
+            if name.is_empty() || name.len() > MAX_NAME_LEN || !name.chars().all(usable) {
                 return Err(src.error(
                     span_of(&n.name),
                     "node.name",
-                    format!("'{name}' is not a usable node name"),
-                    "use letters, digits, '_' or '-' (':' separates node and port in links)",
+                    format!("{name:?} is not a usable node name"),
+                    format!("use 1 to {MAX_NAME_LEN} ASCII letters, digits, '_' or '-' (':' separates node and port in links)"),
                 ));
             }
             if let Some(&first) = by_name.get(name) {
@@ -456,6 +491,14 @@ impl Validator<'_> {
         };
         self.connected(&topology, &file)?;
         if let Some(j) = &file.joints {
+            if !(1..=MAX_JOINTS).contains(j.get_ref()) {
+                return Err(src.error(
+                    span_of(j),
+                    "joints",
+                    format!("{} is out of range: allowed 1 to {MAX_JOINTS}", j.get_ref()),
+                    "the robot's joint count; each joint has an actuator node",
+                ));
+            }
             let names: Vec<String> = (0..*j.get_ref()).map(|i| i.to_string()).collect();
             let names: Vec<&str> = names.iter().map(String::as_str).collect();
             check_actuators(&topology, &names, false)
@@ -549,7 +592,7 @@ impl Validator<'_> {
                 nodes[end.node].ports[end.port] = Some(links.len());
             }
             let mbps = match &l.mbps {
-                Some(m) => src.positive("link.mbps", m)?,
+                Some(m) => src.within("link.mbps", m, &LINK_MBPS)?,
                 None => default_mbps,
             };
             links.push(Link { a, b, mbps });
@@ -560,15 +603,20 @@ impl Validator<'_> {
     fn protocol(&self, p: &ProtocolFile) -> Result<Protocol, ConfigError> {
         let src = &self.src;
         let channel = match (p.channel.get_ref(), &p.depth) {
-            (ChannelName::Buffered, Some(d)) if *d.get_ref() > 0 => ChannelPolicy::Buffered {
-                depth: *d.get_ref(),
-            },
+            (ChannelName::Buffered, Some(d)) if (1..=MAX_DEPTH).contains(d.get_ref()) => {
+                ChannelPolicy::Buffered {
+                    depth: *d.get_ref(),
+                }
+            }
             (ChannelName::Buffered, Some(d)) => {
                 return Err(src.error(
                     span_of(d),
                     "protocol.depth",
-                    "a buffer holds at least one message",
-                    "use depth >= 1",
+                    format!(
+                        "{} is out of range: allowed 1 to {MAX_DEPTH} messages",
+                        d.get_ref()
+                    ),
+                    "a buffer holds at least one message; the paper's links hold none (sync)",
                 ));
             }
             (ChannelName::Buffered, None) => {

@@ -365,7 +365,12 @@ const MALFORMED: &[(&str, &str, Option<usize>, &str)] = &[
         Some(6),
         "joint 1 has no actuator",
     ),
-    ("negative_rate.toml", "rate_hz", Some(4), "must be positive"),
+    (
+        "negative_rate.toml",
+        "rate_hz",
+        Some(4),
+        "-800 is out of range: allowed 1 to 100000 Hz",
+    ),
     (
         "no_controller.toml",
         "node",

@@ -18,6 +18,8 @@ pub enum ErrorKind {
     Interrupted,
     /// An actor stopped answering.
     Stalled,
+    /// The arm's state left every physical range (an unstable loop): the run cannot go on.
+    Diverged,
 }
 
 #[derive(Debug, Clone, PartialEq)]

@@ -14,10 +14,15 @@ use xpdcs_log::{Logger, NONE, TickRecord};
 use xpdcs_plant::Plant;
 use xpdcs_topology::{NEVER, Ns};
 
-use crate::error::RunError;
+use crate::error::{ErrorKind, RunError};
 use crate::packet::{Done, Message};
 use crate::plan::{Lp, MAX_HOPS, PLANT, Plan, lp_of};
 use crate::transport::{Input, Isolation, Outlet, Ports, Qos};
+
+/// A joint position beyond this many rad (or m) is a diverged run, not a motion.
+pub const DIVERGED_POSITION: f64 = 1e6;
+/// A joint velocity beyond this many rad/s (or m/s) is a diverged run.
+pub const DIVERGED_VELOCITY: f64 = 1e9;
 
 /// What the plant keeps in memory of a run, for the summary and its fingerprint (the rest
 /// goes to the log).
@@ -254,6 +259,7 @@ impl<S: Service> PlantLp<S> {
         {
             log.tick(|r| r.clone_from(p)).map_err(RunError::log)?;
         }
+        self.check_state(k)?;
         self.reference.sample(t as f64 * 1e-9, &mut self.setpoints);
         let q = self.plant.true_position();
         for j in 0..self.error.len() {
@@ -315,6 +321,27 @@ impl<S: Service> PlantLp<S> {
             progress.store(self.next_tick, std::sync::atomic::Ordering::Relaxed);
         }
         Ok(())
+    }
+
+    /// Stop the run when the arm's state is no longer physical: an unstable loop grows
+    /// without bound, and nothing after that point means anything (or stays finite).
+    fn check_state(&self, tick: u64) -> Result<(), RunError> {
+        let (q, qd) = (self.plant.true_position(), self.plant.true_velocity());
+        let bad = (0..q.len())
+            .find(|&j| !(q[j].abs() <= DIVERGED_POSITION && qd[j].abs() <= DIVERGED_VELOCITY));
+        match bad {
+            None => Ok(()),
+            Some(j) => Err(RunError::new(
+                ErrorKind::Diverged,
+                format!(
+                    "the arm diverged at t = {:.6} s (cycle {tick}): joint '{}' has q = {:e}, qd = {:e}; the loop is unstable at these gains and this rate (lower the gains, or raise rate_hz); the log holds the cycles before",
+                    self.now as f64 * 1e-9,
+                    self.plant.robot().joints[j].name,
+                    q[j],
+                    qd[j]
+                ),
+            )),
+        }
     }
 
     /// Log the last tick's record (its period is over: the run ended).

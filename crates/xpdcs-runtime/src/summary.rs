@@ -189,6 +189,69 @@ pub(crate) struct Parts<'a> {
 }
 
 impl Summary {
+    /// The first number of the summary that is not finite, named by its field: such a
+    /// summary is a failure, never a result to print.
+    pub fn non_finite(&self) -> Option<String> {
+        let mut numbers: Vec<(String, f64)> = vec![
+            ("duration_s".into(), self.duration_s),
+            ("rate_hz".into(), self.rate_hz),
+            ("achieved_rate_hz".into(), self.achieved_rate_hz),
+            ("wall_s".into(), self.wall_s),
+            ("realtime_factor".into(), self.realtime_factor),
+        ];
+        let optional = [
+            ("jitter_p50_s", self.jitter_p50_s),
+            ("jitter_p99_s", self.jitter_p99_s),
+            ("jitter_max_s", self.jitter_max_s),
+            ("slack_s", self.slack_s),
+        ];
+        numbers.extend(
+            optional
+                .iter()
+                .filter_map(|(k, v)| v.map(|v| (k.to_string(), v))),
+        );
+        for j in &self.joints {
+            let fields = [
+                ("l2_paper", j.l2_paper),
+                ("rms", j.rms),
+                ("max_abs", j.max_abs),
+                ("predicted_apply_s", j.predicted_apply_s),
+                ("apply_delay_p50_s", j.apply_delay_p50_s),
+                ("apply_delay_max_s", j.apply_delay_max_s),
+            ];
+            numbers.extend(fields.map(|(k, v)| (format!("joints.{}.{k}", j.name), v)));
+        }
+        for c in &self.channels {
+            let fields = [
+                ("predicted_s", c.predicted_s),
+                ("emulated_p50_s", c.emulated_p50_s),
+                ("emulated_p99_s", c.emulated_p99_s),
+                ("emulated_max_s", c.emulated_max_s),
+                ("host_p50_s", c.host_p50_s),
+                ("host_p99_s", c.host_p99_s),
+                ("host_max_s", c.host_max_s),
+            ];
+            numbers.extend(fields.map(|(k, v)| (format!("channels.{}.{k}", c.channel), v)));
+        }
+        for l in &self.links {
+            let fields = [
+                ("utilisation", l.utilisation),
+                ("host_p50_s", l.host_p50_s),
+                ("host_p99_s", l.host_p99_s),
+                ("host_max_s", l.host_max_s),
+            ];
+            numbers.extend(fields.map(|(k, v)| (format!("links.{}.{k}", l.link), v)));
+        }
+        for n in &self.nodes {
+            numbers.push((format!("nodes.{}.cpu_busy", n.name), n.cpu_busy));
+            numbers.push((format!("nodes.{}.blocked_s", n.name), n.blocked_s));
+        }
+        numbers
+            .into_iter()
+            .find(|(_, v)| !v.is_finite())
+            .map(|(k, v)| format!("{k} = {v}"))
+    }
+
     pub(crate) fn new(p: Parts) -> Summary {
         let plan = p.plan;
         let end = plan.end_ns.max(1) as f64;

@@ -537,8 +537,9 @@ fn a_nine_joint_arm_runs_and_logs_every_estimate() {
         "robot = \"planar9.urdf\"\nduration_s = 0.05\n[controller]\nlaw = \"anlct\"\n\
          adaptation = { form = \"regressor\" }\n",
     );
+    // Gains for links of a few grams: stiffer ones diverge at 200 Hz, which stops a run.
     for j in 0..n {
-        config.push_str(&format!("gains.j{j} = {{ kp = 50.0, kd = 5.0 }}\n"));
+        config.push_str(&format!("gains.j{j} = {{ kp = 1.0, kd = 0.1 }}\n"));
     }
     config.push_str("[reference]\nkind = \"joints\"\n");
     for j in 0..n {

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{read_log, wait_for_size, xpdcs};
+use common::{partial_log, read_log, wait_for_size, xpdcs};
 
 #[test]
 fn a_run_log_reads_back_with_every_message() {
@@ -77,7 +77,10 @@ fn signals_leave_a_finished_log() {
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap();
-        wait_for_size(&log, 100_000, std::time::Duration::from_secs(20));
+        // The log grows under a temporary name beside it, and takes its name when finished.
+        let partial = partial_log(&log, run.id());
+        wait_for_size(&partial, 100_000, std::time::Duration::from_secs(20));
+        assert!(!log.exists(), "the log has its name before it is finished");
         let sent = std::process::Command::new("kill")
             .args([&format!("-{signal}"), &run.id().to_string()])
             .status()
@@ -90,6 +93,7 @@ fn signals_leave_a_finished_log() {
             err.contains("interrupted by a signal"),
             "SIG{signal}: {err}"
         );
+        assert!(!partial.exists(), "the temporary log is left behind");
         let counts = read_log(&log);
         std::fs::remove_file(&log).ok();
         let cycles = counts["/joint_states"];

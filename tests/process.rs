@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{read_log, wait_for_size, xpdcs};
+use common::{partial_log, read_log, wait_for_size, xpdcs};
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -206,7 +206,11 @@ fn killing_a_transputer_ends_the_run_with_a_clear_error() {
         3,
         "the launcher started one process per transputer"
     );
-    wait_for_size(&log, 100_000, Duration::from_secs(20));
+    wait_for_size(
+        &partial_log(&log, run.id()),
+        100_000,
+        Duration::from_secs(20),
+    );
     let victim = kids[1];
     let cmdline = std::fs::read_to_string(format!("/proc/{victim}/cmdline"))
         .unwrap()

@@ -80,7 +80,7 @@ fn what_is_not_a_finished_run_log_exits_2() {
     }
     for (file, needle) in [
         (&text, "not an MCAP file"),
-        (&truncated, "not finished"),
+        (&truncated, "truncated after"),
         (&foreign, "is this an xpdcs run log?"),
         (&temp("missing.mcap"), "cannot read the file"),
     ] {

@@ -8,6 +8,7 @@ pub mod run;
 pub mod sweep;
 
 use std::fmt;
+use std::path::Path;
 
 /// A failure to report to the user: bad input exits 2 (like clap's usage errors), a failure
 /// while running exits 1.
@@ -40,6 +41,40 @@ impl From<xpdcs_dynamics::UrdfError> for CliError {
     fn from(e: xpdcs_dynamics::UrdfError) -> Self {
         CliError::Input(e.to_string())
     }
+}
+
+/// Refuse an output path that cannot take a file, or that names one of the run's inputs
+/// (which the finished output would replace).
+pub fn check_output(flag: &str, out: &Path, inputs: &[&Path]) -> Result<(), CliError> {
+    let bad = |what: String| CliError::Input(format!("{flag} {}: {what}", out.display()));
+    if let Ok(meta) = std::fs::metadata(out)
+        && !meta.is_file()
+    {
+        return Err(bad(
+            "exists and is not a regular file; name a new or existing .mcap file".into(),
+        ));
+    }
+    let parent = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !parent.is_dir() {
+        return Err(bad(format!(
+            "its directory {} does not exist; create it first",
+            parent.display()
+        )));
+    }
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if let Some(input) = inputs.iter().find(|i| same(out, i)) {
+        return Err(bad(format!(
+            "is an input of this run ({}); writing the log would replace it: choose another file",
+            input.display()
+        )));
+    }
+    Ok(())
 }
 
 /// A comma-separated joint vector on the command line (`--q 0.1,-0.2`).

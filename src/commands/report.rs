@@ -24,6 +24,14 @@ pub struct ReportArgs {
 
 pub fn run(args: &ReportArgs) -> Result<(), CliError> {
     let summary = summarize(&args.log)?;
+    if let Some(field) = summary.non_finite() {
+        return Err(bad(
+            &args.log,
+            format!(
+                "the log yields a value that is not finite ({field}): it is damaged or not written by xpdcs"
+            ),
+        ));
+    }
     if args.json {
         println!(
             "{}",
@@ -41,11 +49,35 @@ fn bad(log: &std::path::Path, what: impl std::fmt::Display) -> CliError {
 
 /// Read the whole log and rebuild the run's summary.
 pub fn summarize(log: &std::path::Path) -> Result<Summary, CliError> {
-    let bytes = std::fs::read(log).map_err(|e| bad(log, format!("cannot read the file: {e}")))?;
-    if !bytes.starts_with(b"\x89MCAP") {
-        return Err(bad(log, "not an MCAP file (no MCAP magic at its start)"));
-    }
-    let meta = metadata(log, &bytes)?;
+    let bytes = xpdcs_log::check::read_file(log).map_err(|e| bad(log, e))?;
+    // The structure first, so that the MCAP reader only ever sees a well-formed file.
+    xpdcs_log::check::check(&bytes).map_err(|e| bad(log, e))?;
+    contain_panics(|| from_bytes(log, &bytes)).unwrap_or_else(|panic| {
+        Err(bad(
+            log,
+            format!("corrupted: the MCAP reader failed on it ({panic})"),
+        ))
+    })
+}
+
+/// Run `f`, turning a panic into its message, quietly: a reader's panic on a damaged file
+/// is that file's error, not a crash.
+fn contain_panics<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    std::panic::set_hook(hook);
+    result.map_err(|payload| {
+        payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic".into())
+    })
+}
+
+fn from_bytes(log: &std::path::Path, bytes: &[u8]) -> Result<Summary, CliError> {
+    let meta = metadata(log, bytes)?;
     let get = |k: &str| {
         meta.get(k).cloned().ok_or_else(|| {
             bad(
@@ -56,8 +88,24 @@ pub fn summarize(log: &std::path::Path) -> Result<Summary, CliError> {
     };
     let rate_hz: f64 = get("rate_hz")?
         .parse()
-        .map_err(|_| bad(log, "metadata rate_hz is not a number"))?;
+        .ok()
+        .filter(|r| xpdcs_topology::RATE_HZ.admits(*r))
+        .ok_or_else(|| {
+            bad(
+                log,
+                format!(
+                    "metadata rate_hz is not a rate a run can have ({})",
+                    xpdcs_topology::RATE_HZ.describe()
+                ),
+            )
+        })?;
     let names: Vec<String> = get("joints")?.split(',').map(str::to_string).collect();
+    if names.len() > xpdcs_topology::MAX_JOINTS || names.iter().any(String::is_empty) {
+        return Err(bad(
+            log,
+            "metadata joints is not a list of joint names: is this an xpdcs run log?",
+        ));
+    }
     let mut norms = ErrorNorms::new(names.len());
     let mut error = vec![0.0; names.len()];
     let (mut cycles, mut late, mut applied, mut overruns) = (0u64, 0u64, 0u64, 0u64);
@@ -68,7 +116,7 @@ pub fn summarize(log: &std::path::Path) -> Result<Summary, CliError> {
     let mut end: Option<RunEnd> = None;
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
     let stream =
-        mcap::MessageStream::new(&bytes).map_err(|e| bad(log, format!("unreadable MCAP: {e}")))?;
+        mcap::MessageStream::new(bytes).map_err(|e| bad(log, format!("unreadable MCAP: {e}")))?;
     for message in stream {
         let message = message.map_err(|e| bad(log, format!("damaged or truncated MCAP ({e})")))?;
         let topic = message.channel.topic.as_str();

@@ -211,6 +211,13 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         args.robot.as_deref(),
         args.controller,
     )?;
+    if let Some(out) = &args.out {
+        super::check_output(
+            "--out",
+            out,
+            &[&args.topology, &config, &experiment.robot_path],
+        )?;
+    }
     let options = RunOptions {
         isolation: match args.isolation {
             IsolationArg::Inline => IsolationMode::Inline,
@@ -253,6 +260,11 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         super::progress::with_bar(bar, || xpdcs_runtime::run(bound, &experiment, options))
     }
     .map_err(run_error)?;
+    if let Some(field) = outcome.summary.non_finite() {
+        return Err(CliError::Run(format!(
+            "the run's summary has a value that is not finite ({field}); no result is printed"
+        )));
+    }
     if args.json {
         println!(
             "{}",

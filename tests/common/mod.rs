@@ -40,6 +40,15 @@ pub fn read_log(path: &std::path::Path) -> std::collections::BTreeMap<String, u6
     counts
 }
 
+/// Where the run with process id `pid` writes `log` until it is finished (the log takes its
+/// own name only when whole).
+pub fn partial_log(log: &std::path::Path, pid: u32) -> std::path::PathBuf {
+    log.with_file_name(format!(
+        ".{}.{pid}-0.partial",
+        log.file_name().unwrap().to_str().unwrap()
+    ))
+}
+
 /// Wait until `path` holds at least `bytes`. A run's log starts with a header of about
 /// 14 kB (attachments, the URDF) and grows by about 260 kB per simulated second as its
 /// compressed chunk streams out: proof that cycles are running, whatever the machine's load.

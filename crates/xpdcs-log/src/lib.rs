@@ -9,6 +9,7 @@
 //! - The file is finished on a normal end, on an error, and when the run unwinds from a
 //!   panic (the queue closes and the logger finishes what it has).
 
+pub mod check;
 mod records;
 pub mod schema;
 mod writer;

@@ -30,6 +30,9 @@ pub(crate) struct Returns {
 
 pub(crate) struct Writer {
     path: PathBuf,
+    /// Where the log is written until it is finished, then renamed to `path`: a reader never
+    /// sees half a file there, and two runs with one `--out` leave one whole log.
+    partial: PathBuf,
     mcap: mcap::Writer<BufWriter<File>>,
     channels: Vec<(&'static str, u16)>,
     counts: BTreeMap<&'static str, u64>,
@@ -47,6 +50,16 @@ pub(crate) struct Writer {
     returns: Returns,
 }
 
+/// `dir/.name.<pid>-<n>.partial`, beside the log so that the rename stays on one file system.
+fn partial_path(path: &Path) -> PathBuf {
+    static SERIAL: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = SERIAL.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let name = path
+        .file_name()
+        .map_or_else(|| "log".into(), |n| n.to_string_lossy().into_owned());
+    path.with_file_name(format!(".{name}.{}-{n}.partial", std::process::id()))
+}
+
 fn error(path: &Path, e: impl std::fmt::Display) -> LogError {
     LogError(format!("{}: {e}", path.display()))
 }
@@ -57,8 +70,12 @@ impl Writer {
         header: LogHeader,
         returns: Returns,
     ) -> Result<Writer, LogError> {
-        let file =
-            File::create(path).map_err(|e| error(path, format!("cannot create the log: {e}")))?;
+        let partial = partial_path(path);
+        let file = File::options()
+            .write(true)
+            .create_new(true)
+            .open(&partial)
+            .map_err(|e| error(path, format!("cannot create the log: {e}")))?;
         let mut mcap = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(mcap::WriteOptions::DEFAULT_CHUNK_SIZE))
@@ -107,6 +124,7 @@ impl Writer {
         }
         let mut writer = Writer {
             path: path.to_path_buf(),
+            partial,
             mcap,
             channels,
             counts: BTreeMap::new(),
@@ -382,6 +400,12 @@ impl Writer {
             self.recycle(item);
         }
         self.mcap.finish().map_err(|e| error(&self.path, e))?;
+        std::fs::rename(&self.partial, &self.path).map_err(|e| {
+            error(
+                &self.path,
+                format!("cannot move the finished log into place: {e}"),
+            )
+        })?;
         result.map(|()| {
             self.counts
                 .into_iter()

@@ -106,7 +106,10 @@ pub fn create(
         kinematics: Some(kinematics),
         rate_hz: topology.rate_hz,
     };
-    Logger::create(path, header).map_err(RunError::log)
+    // The path is the user's: a log that cannot be created is bad input, found before any
+    // cycle runs.
+    Logger::create(path, header)
+        .map_err(|e| RunError::input(format!("{e} (choose a writable --out FILE.mcap)")))
 }
 
 /// Write what only the end of the run knows, so `xpdcs report` can repeat the summary, and

@@ -36,7 +36,13 @@ fn a_short_sweep_writes_its_table_and_figures() {
             expected.push(Box::leak(format!("{joint}_{norm}").into_boxed_str()));
         }
     }
-    expected.extend(["late_commands", "slack_s", "trajectory_fnv1a"]);
+    expected.extend([
+        "late_commands",
+        "slack_s",
+        "trajectory_fnv1a",
+        "outcome",
+        "message",
+    ]);
     assert_eq!(header, expected);
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     let cells: Vec<(&str, &str)> = rows.iter().map(|r| (r[1], r[2])).collect();
@@ -48,6 +54,7 @@ fn a_short_sweep_writes_its_table_and_figures() {
     for row in &rows {
         assert_eq!(row.len(), header.len());
         assert_eq!((row[3], row[4], row[5]), ("star", "", "5"));
+        assert_eq!(&row[row.len() - 2..], ["ok", ""]);
     }
     let elbow_rms = header.iter().position(|c| *c == "elbow_rms").unwrap();
     let rms = |law: &str| -> f64 {
@@ -98,6 +105,17 @@ fn sweep_files_with_mistakes_exit_2_and_say_what_to_fix() {
             "no-topologies.toml",
             &["sweep.topologies", "empty list"][..],
         ),
+        (
+            "other-robot.toml",
+            &[
+                "variant 'three joints'",
+                "a sweep compares cells of one robot",
+            ][..],
+        ),
+        (
+            "negative-duration.toml",
+            &["sweep.duration_s", "-1 is out of range", ":10:"][..],
+        ),
     ] {
         let path = format!("tests/fixtures/bad-sweep/{file}");
         let out = xpdcs(&["sweep", &path, "--out", "/nonexistent/never-written"]);
@@ -108,4 +126,90 @@ fn sweep_files_with_mistakes_exit_2_and_say_what_to_fix() {
         }
         assert!(!err.contains("panicked"), "{file}: {err}");
     }
+}
+
+#[test]
+fn a_grid_beyond_the_cell_limit_is_refused_before_it_is_built() {
+    let dir = std::env::temp_dir().join(format!("xpdcs-sweep-huge-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // 3 laws x 4000 omegas: 12000 cells.
+    let omegas: Vec<String> = (1..=4000).map(|i| format!("{}.0", 1 + i % 9)).collect();
+    let robot = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/robots/gmf_a500.urdf");
+    let text = std::fs::read_to_string("configs/fig5.toml")
+        .unwrap()
+        .replace("robots/gmf_a500.urdf", robot)
+        .lines()
+        .filter(|l| !l.starts_with("omega = ["))
+        .map(|l| format!("{l}\n"))
+        .collect::<String>()
+        .replace(
+            "[sweep]",
+            &format!("[sweep]\nomega = [{}]", omegas.join(", ")),
+        );
+    let path = dir.join("huge.toml");
+    std::fs::write(&path, text).unwrap();
+    let started = std::time::Instant::now();
+    let out = xpdcs(&[
+        "sweep",
+        path.to_str().unwrap(),
+        "--out",
+        dir.join("out").to_str().unwrap(),
+    ]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("more than the 10000 a sweep may have"),
+        "{err}"
+    );
+    assert!(
+        started.elapsed().as_secs() < 10,
+        "refused only after building the grid"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_signal_stops_the_whole_sweep_and_keeps_the_finished_cells() {
+    let dir = std::env::temp_dir().join(format!("xpdcs-sweep-sig-{}", std::process::id()));
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_xpdcs"))
+        .args([
+            "sweep",
+            "configs/fig5.toml",
+            "--duration",
+            "30",
+            "--jobs",
+            "2",
+            "--out",
+        ])
+        .arg(&dir)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Let a few cells finish (each line of stderr after the first is a finished cell).
+    std::thread::sleep(std::time::Duration::from_secs(4));
+    let sent = std::process::Command::new("kill")
+        .args(["-INT", &run.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let signalled = std::time::Instant::now();
+    let out = run.wait_with_output().unwrap();
+    let stopped = signalled.elapsed();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("interrupted by a signal"), "{err}");
+    assert!(
+        stopped < std::time::Duration::from_secs(5),
+        "the sweep took {stopped:?} to stop"
+    );
+    let csv = std::fs::read_to_string(dir.join("results.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert_eq!(rows.len(), 12, "every cell has a row: {csv}");
+    assert!(
+        rows.iter().any(|r| r.contains(",failed,")),
+        "cells stopped or never started are rows that say so: {csv}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }

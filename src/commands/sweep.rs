@@ -24,10 +24,15 @@ pub struct SweepArgs {
     #[arg(long, value_delimiter = ',', value_name = "LAWS")]
     pub laws: Option<Vec<LawArg>>,
     /// Only these omegas (rad/s), instead of the file's sweep.omega (e.g. 2,8).
-    #[arg(long, value_delimiter = ',', value_name = "W")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "W",
+        allow_negative_numbers = true
+    )]
     pub omega: Option<Vec<f64>>,
     /// Every cell this long (s), instead of the file's durations.
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Also write each cell's MCAP log into <out>/logs (off by default: a 300 s cell's
     /// log is about 137 MB, and logging adds about a third to a cell's run time).
@@ -36,20 +41,26 @@ pub struct SweepArgs {
 }
 
 pub fn run(args: &SweepArgs) -> Result<(), CliError> {
-    if let Some(w) = args
-        .omega
-        .iter()
-        .flatten()
-        .find(|w| !(w.is_finite() && **w > 0.0))
-    {
+    // From here a signal stops the sweep between cells instead of killing it mid-write.
+    xpdcs_runtime::catch_termination();
+    let omega = xpdcs_control::config::OMEGA;
+    if let Some(w) = args.omega.iter().flatten().find(|w| !omega.admits(**w)) {
         return Err(CliError::Input(format!(
-            "--omega {w}: omegas must be positive rad/s"
+            "--omega {w}: {} (the paper uses 2,4,6,8)",
+            omega.describe()
         )));
     }
-    if let Some(d) = args.duration.filter(|d| !(d.is_finite() && *d > 0.0)) {
+    let duration = xpdcs_runtime::config::DURATION_S;
+    if let Some(d) = args.duration.filter(|d| !duration.admits(*d)) {
         return Err(CliError::Input(format!(
-            "--duration {d}: give a positive number of seconds"
+            "--duration {d}: {} of simulated time",
+            duration.describe()
         )));
+    }
+    if args.jobs == Some(0) {
+        return Err(CliError::Input(
+            "--jobs 0: give at least 1 (default: the machine's cores)".into(),
+        ));
     }
     let overrides = Overrides {
         laws: args
@@ -71,10 +82,19 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .max(1);
+    // The output directory before any cell runs: finding it unusable after an hour of cells
+    // would lose them.
+    if out.exists() && !out.is_dir() {
+        return Err(CliError::Input(format!(
+            "--out {}: exists and is not a directory; name a directory for the results",
+            out.display()
+        )));
+    }
     let logs = args.logs.then(|| out.join("logs"));
-    if let Some(dir) = &logs {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| CliError::Run(format!("{}: {e}", dir.display())))?;
+    for dir in [Some(&out), logs.as_ref()].into_iter().flatten() {
+        std::fs::create_dir_all(dir).map_err(|e| {
+            CliError::Input(format!("--out {}: cannot create it: {e}", dir.display()))
+        })?;
     }
     let simulated: f64 = grid.cells.iter().map(|c| c.duration_s).sum();
     eprintln!(
@@ -126,6 +146,12 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
     );
     for f in files {
         println!("wrote {}", f.display());
+    }
+    if xpdcs_runtime::termination_requested() {
+        let finished = results.iter().filter(|r| r.is_ok()).count();
+        return Err(CliError::Run(format!(
+            "interrupted by a signal: {finished} of {total} cells finished, and their results are written"
+        )));
     }
     let failed: Vec<String> = grid
         .cells

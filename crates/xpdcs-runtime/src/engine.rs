@@ -270,8 +270,13 @@ fn interrupted(plan: &Plan, ticks: u64) -> RunError {
     RunError::new(
         ErrorKind::Interrupted,
         format!(
-            "interrupted by a signal during cycle {ticks} of {}; the run stopped and its log was finished",
-            plan.cycles
+            "interrupted by a signal during cycle {ticks} of {}; the run stopped{}",
+            plan.cycles,
+            if plan.logging {
+                " and its log was finished"
+            } else {
+                ""
+            }
         ),
     )
 }

@@ -40,4 +40,4 @@ pub use stats::quantile;
 pub use summary::{
     ChannelSummary, Deadlock, JointSummary, LinkSummary, NodeSummary, RunEnd, Summary, Wait,
 };
-pub use transport::Isolation;
+pub use transport::{Isolation, catch_termination, termination_requested};

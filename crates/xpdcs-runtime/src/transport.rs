@@ -263,9 +263,27 @@ impl<S: Service> Ports<S> {
     }
 }
 
-/// Whether SIGINT or SIGTERM arrived since a node took them over.
+/// Once SIGINT or SIGTERM arrived, every later call says so: iceoryx2's handler reports a
+/// signal to one reader only, and a sweep's runs and its runner all need to know.
+static TERMINATION: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Whether SIGINT or SIGTERM arrived since [`catch_termination`] or a node took them over.
 pub fn termination_requested() -> bool {
-    iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
+    use std::sync::atomic::Ordering;
+    if TERMINATION.load(Ordering::Relaxed) {
+        return true;
+    }
+    let arrived = iceoryx2_bb_posix::signal::SignalHandler::termination_requested();
+    if arrived {
+        TERMINATION.store(true, Ordering::Relaxed);
+    }
+    arrived
+}
+
+/// Take over SIGINT and SIGTERM now, before any run starts (a sweep between its cells):
+/// from here on they set [`termination_requested`] instead of killing the process.
+pub fn catch_termination() {
+    let _ = termination_requested();
 }
 
 fn wake_name(actor: &str) -> String {

@@ -117,6 +117,9 @@ fn plain(path: &Path, key: &str, message: String, hint: &str) -> ConfigError {
     }
 }
 
+/// The most cells a sweep may have (each is built and checked before any runs).
+pub const MAX_CELLS: usize = 10_000;
+
 /// Merge `over` into `base`, table by table.
 fn merge(base: &mut toml::Table, over: &toml::Table) {
     for (k, v) in over {
@@ -169,16 +172,20 @@ impl Grid {
             (None, Some(o)) => o.get_ref().iter().copied().map(Some).collect(),
             (None, None) => vec![None],
         };
-        if omegas
-            .iter()
-            .flatten()
-            .any(|w| !(w.is_finite() && *w > 0.0))
-            || omegas.is_empty()
-        {
+        let omega_bound = xpdcs_control::config::OMEGA;
+        if let Some(w) = omegas.iter().flatten().find(|w| !omega_bound.admits(**w)) {
             return Err(src.error(
                 omega_span,
                 "sweep.omega",
-                "omega values must be positive",
+                format!("{w} is out of range: {}", omega_bound.describe()),
+                "the paper uses omega = [2.0, 4.0, 6.0, 8.0] (rad/s)",
+            ));
+        }
+        if omegas.is_empty() {
+            return Err(src.error(
+                omega_span,
+                "sweep.omega",
+                "is an empty list",
                 "the paper uses omega = [2.0, 4.0, 6.0, 8.0] (rad/s)",
             ));
         }
@@ -201,13 +208,20 @@ impl Grid {
         ) {
             (Some(d), _) => vec![d],
             (None, Some(d)) => {
-                if d.get_ref().is_empty()
-                    || d.get_ref().iter().any(|v| !(v.is_finite() && *v > 0.0))
-                {
+                let bound = xpdcs_runtime::config::DURATION_S;
+                if let Some(v) = d.get_ref().iter().find(|v| !bound.admits(**v)) {
                     return Err(src.error(
                         span_of(d),
                         "sweep.duration_s",
-                        "durations must be positive seconds",
+                        format!("{v} is out of range: {}", bound.describe()),
+                        "the paper ran 300 s per cell: duration_s = [300.0]",
+                    ));
+                }
+                if d.get_ref().is_empty() {
+                    return Err(src.error(
+                        span_of(d),
+                        "sweep.duration_s",
+                        "is an empty list",
                         "the paper ran 300 s per cell: duration_s = [300.0]",
                     ));
                 }
@@ -247,6 +261,31 @@ impl Grid {
             }
             _ => vec![None],
         };
+        let cells_wanted = [
+            topologies.len(),
+            variants.len(),
+            durations.len(),
+            omegas.len(),
+            laws.len(),
+        ]
+        .iter()
+        .try_fold(1usize, |product, n| product.checked_mul(*n))
+        .unwrap_or(usize::MAX);
+        if cells_wanted > MAX_CELLS {
+            return Err(plain(
+                path,
+                "sweep",
+                format!(
+                    "{} topologies x {} variants x {} durations x {} omegas x {} laws = {cells_wanted} cells, more than the {MAX_CELLS} a sweep may have",
+                    topologies.len(),
+                    variants.len(),
+                    durations.len(),
+                    omegas.len(),
+                    laws.len()
+                ),
+                "split the grid into several sweeps, or shorten its lists",
+            ));
+        }
         let joint_names: Vec<String> = base.robot.joint_names().map(str::to_string).collect();
         let names: Vec<&str> = joint_names.iter().map(String::as_str).collect();
         let paper_link = |key: &str, default: &str, fallback: usize| {
@@ -301,7 +340,23 @@ impl Grid {
                                     position: None,
                                     ..e
                                 })?;
+                            let cell_joints: Vec<&str> = experiment.robot.joint_names().collect();
+                            if cell_joints != names {
+                                return Err(plain(
+                                    Path::new(&where_),
+                                    "robot",
+                                    format!(
+                                        "this cell's robot has joints {}, the file's has {}: a sweep compares cells of one robot",
+                                        cell_joints.join(", "),
+                                        names.join(", ")
+                                    ),
+                                    "sweep robots with other joints in a sweep of their own",
+                                ));
+                            }
                             let bound = topology.clone().bind(&names)?;
+                            // What a run refuses at its start, refused before any cell runs.
+                            xpdcs_runtime::plan(bound.clone(), &experiment, duration_s, false)
+                                .map_err(|e| plain(Path::new(&where_), "", e.to_string(), ""))?;
                             cells.push(Cell {
                                 law,
                                 omega,

@@ -28,27 +28,69 @@ pub fn slug(text: &str) -> String {
 /// One number of a cell's result for a joint (a norm the figures plot).
 type Norm = dyn Fn(&CellResult, usize) -> f64;
 
-/// What distinguishes a cell from the others besides its law, naming only the dimensions
-/// the grid varies ("" when it varies only the law).
-fn group_name(grid: &Grid, cell: &Cell, with_omega: bool) -> String {
-    let varies = |f: &dyn Fn(&Cell) -> String| {
-        let first = f(&grid.cells[0]);
-        grid.cells.iter().any(|c| f(c) != first)
-    };
-    let mut parts = Vec::new();
-    if varies(&|c| c.topology.clone()) {
-        parts.push(cell.topology.clone());
+/// Which dimensions of the grid take more than one value: found once, so that naming a
+/// cell's group is constant time (a scan per cell made the write-up cubic in cells).
+struct Varies {
+    topology: bool,
+    duration: bool,
+    omega: bool,
+}
+
+impl Varies {
+    fn of(grid: &Grid) -> Varies {
+        let differs = |f: &dyn Fn(&Cell) -> u64| {
+            let first = grid.cells.first().map(f);
+            grid.cells.iter().any(|c| Some(f(c)) != first)
+        };
+        let first_topology = grid.cells.first().map(|c| &c.topology);
+        Varies {
+            topology: grid
+                .cells
+                .iter()
+                .any(|c| Some(&c.topology) != first_topology),
+            duration: differs(&|c| c.duration_s.to_bits()),
+            omega: differs(&|c| c.omega.map_or(u64::MAX, f64::to_bits)),
+        }
     }
-    if let Some(v) = &cell.variant {
-        parts.push(v.clone());
+
+    /// What distinguishes a cell from the others besides its law, naming only the
+    /// dimensions the grid varies ("" when it varies only the law).
+    fn group_name(&self, cell: &Cell, with_omega: bool) -> String {
+        let mut parts = Vec::new();
+        if self.topology {
+            parts.push(cell.topology.clone());
+        }
+        if let Some(v) = &cell.variant {
+            parts.push(v.clone());
+        }
+        if self.duration {
+            parts.push(format!("{}s", cell.duration_s));
+        }
+        if with_omega && self.omega {
+            parts.push(format!("omega{}", cell.omega.unwrap_or_default()));
+        }
+        parts.join(" ")
     }
-    if varies(&|c| c.duration_s.to_string()) {
-        parts.push(format!("{}s", cell.duration_s));
+}
+
+/// The cells of each group, groups in order of first appearance.
+fn groups(
+    grid: &Grid,
+    varies: &Varies,
+    with_omega: bool,
+    keep: impl Fn(&Cell) -> bool,
+) -> Vec<(String, Vec<usize>)> {
+    let mut index: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
+    let mut out: Vec<(String, Vec<usize>)> = Vec::new();
+    for (i, cell) in grid.cells.iter().enumerate().filter(|(_, c)| keep(c)) {
+        let name = varies.group_name(cell, with_omega);
+        let slot = *index.entry(name.clone()).or_insert_with(|| {
+            out.push((name, Vec::new()));
+            out.len() - 1
+        });
+        out[slot].1.push(i);
     }
-    if with_omega && varies(&|c| format!("{:?}", c.omega)) {
-        parts.push(format!("omega{}", cell.omega.unwrap_or_default()));
-    }
-    parts.join(" ")
+    out
 }
 
 fn file_name(prefix: &str, group: &str) -> String {
@@ -77,20 +119,12 @@ pub fn write_outputs(
     write("results.md", table::markdown(grid, results))?;
     let link0 = &grid.joint_names[grid.link0];
     let link1 = &grid.joint_names[grid.link1];
+    let varies = Varies::of(grid);
     // Figure 4: link 0's error against time, the laws of each group side by side.
-    let mut groups: Vec<String> = Vec::new();
-    for cell in &grid.cells {
-        let g = group_name(grid, cell, true);
-        if !groups.contains(&g) {
-            groups.push(g);
-        }
-    }
-    for g in &groups {
-        let series: Vec<(String, &[f64], &[f64])> = grid
-            .cells
+    for (g, members) in &groups(grid, &varies, true, |_| true) {
+        let series: Vec<(String, &[f64], &[f64])> = members
             .iter()
-            .zip(results)
-            .filter(|(c, _)| &group_name(grid, c, true) == g)
+            .map(|&i| (&grid.cells[i], &results[i]))
             .filter_map(|(c, r)| r.as_ref().ok().map(|r| (c, r)))
             .map(|(c, r)| {
                 (
@@ -104,12 +138,9 @@ pub fn write_outputs(
             continue;
         }
         // A short run is drawn sample by sample, as figure 4; a long one as its envelope.
-        let window = grid
-            .cells
+        let window = members
             .iter()
-            .zip(results)
-            .filter(|(c, _)| &group_name(grid, c, true) == g)
-            .find_map(|(_, r)| r.as_ref().ok().and_then(|r| r.window_s));
+            .find_map(|&i| results[i].as_ref().ok().and_then(|r| r.window_s));
         let (path, title, y_label) = match window {
             None => (
                 dir.join(file_name("fig4", g)),
@@ -126,19 +157,10 @@ pub fn write_outputs(
         written.push(path);
     }
     // Figures 5 and 6: each law's L2 norm against omega, for link 0 and link 1.
-    let mut families: Vec<String> = Vec::new();
-    for cell in grid.cells.iter().filter(|c| c.omega.is_some()) {
-        let f = group_name(grid, cell, false);
-        if !families.contains(&f) {
-            families.push(f);
-        }
-    }
-    for f in &families {
-        let in_family: Vec<(&Cell, &CellResult)> = grid
-            .cells
+    for (f, members) in &groups(grid, &varies, false, |c| c.omega.is_some()) {
+        let in_family: Vec<(&Cell, &CellResult)> = members
             .iter()
-            .zip(results)
-            .filter(|(c, _)| c.omega.is_some() && &group_name(grid, c, false) == f)
+            .map(|&i| (&grid.cells[i], &results[i]))
             .filter_map(|(c, r)| r.as_ref().ok().map(|r| (c, r)))
             .collect();
         let omegas = {

@@ -128,8 +128,27 @@ fn run_cell(cell: &Cell, log: Option<PathBuf>, progress: Progress) -> Result<Cel
     })
 }
 
+/// What a cell that never started says: a signal stopped the sweep first.
+pub const NOT_RUN: &str = "not run: the sweep was interrupted by a signal";
+
+/// A cell run so that nothing in it takes the sweep down: its panic is its failure.
+fn isolated(cell: &Cell, log: Option<PathBuf>, progress: Progress) -> Result<CellResult, String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        run_cell(cell, log, progress)
+    }))
+    .unwrap_or_else(|payload| {
+        let message = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_default();
+        Err(format!("the cell panicked: {message}"))
+    })
+}
+
 /// Run every cell on `options.jobs` threads; `on_done(index, result, wall_s)` is called as
-/// each finishes. Results come back in cell order.
+/// each finishes. Results come back in cell order. After SIGINT or SIGTERM no cell starts
+/// (the running ones stop at their next check), and the rest are [`NOT_RUN`].
 pub fn run(
     grid: &Grid,
     options: &SweepOptions,
@@ -144,13 +163,16 @@ pub fn run(
         for _ in 0..jobs {
             s.spawn(|| {
                 loop {
+                    if xpdcs_runtime::termination_requested() {
+                        break;
+                    }
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(cell) = grid.cells.get(i) else {
                         break;
                     };
                     let log = options.logs.as_ref().map(|d| d.join(log_name(i, cell)));
                     let started = Instant::now();
-                    let result = run_cell(cell, log, progress[i].clone());
+                    let result = isolated(cell, log, progress[i].clone());
                     on_done(i, &result, started.elapsed().as_secs_f64());
                     results.lock().expect("no worker panics holding it")[i] = Some(result);
                 }
@@ -161,6 +183,6 @@ pub fn run(
         .into_inner()
         .expect("workers are done")
         .into_iter()
-        .map(|r| r.expect("every cell ran"))
+        .map(|r| r.unwrap_or_else(|| Err(NOT_RUN.to_string())))
         .collect()
 }

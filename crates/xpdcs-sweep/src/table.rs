@@ -6,17 +6,17 @@ use std::fmt::Write as _;
 use crate::grid::Grid;
 use crate::runner::CellResult;
 
-/// One row per cell that ran: its coordinates, then per joint L2 (eq. 11 as printed), RMS,
-/// max |e| and the RMS of the run's second half, late commands, modeled slack and the
-/// trajectory fingerprint.
+/// One row per cell: its coordinates, then per joint L2 (eq. 11 as printed), RMS, max |e|
+/// and the RMS of the run's second half, late commands, modeled slack, the trajectory
+/// fingerprint, and the cell's outcome (`ok` or `failed`) with its message. A failed cell's
+/// numbers are empty.
 pub fn csv(grid: &Grid, results: &[Result<CellResult, String>]) -> String {
     let mut s = String::from("cell,law,omega,topology,variant,duration_s");
     for j in &grid.joint_names {
         let _ = write!(s, ",{j}_l2_paper,{j}_rms,{j}_max_abs,{j}_rms_settled");
     }
-    s.push_str(",late_commands,slack_s,trajectory_fnv1a\n");
+    s.push_str(",late_commands,slack_s,trajectory_fnv1a,outcome,message\n");
     for (i, (cell, result)) in grid.cells.iter().zip(results).enumerate() {
-        let Ok(r) = result else { continue };
         let _ = write!(
             s,
             "{i},{},{},{},{},{}",
@@ -26,6 +26,14 @@ pub fn csv(grid: &Grid, results: &[Result<CellResult, String>]) -> String {
             cell.variant.clone().unwrap_or_default(),
             cell.duration_s
         );
+        let r = match result {
+            Ok(r) => r,
+            Err(message) => {
+                let empty = ",".repeat(4 * grid.joint_names.len() + 3);
+                let _ = writeln!(s, "{empty},failed,{}", quoted(message));
+                continue;
+            }
+        };
         for (j, settled) in r.summary.joints.iter().zip(&r.settled_rms) {
             let _ = write!(
                 s,
@@ -40,11 +48,19 @@ pub fn csv(grid: &Grid, results: &[Result<CellResult, String>]) -> String {
             .map_or(String::new(), |v| format!("{v:e}"));
         let _ = writeln!(
             s,
-            ",{},{slack},{}",
+            ",{},{slack},{},ok,",
             r.summary.late_commands, r.summary.trajectory_fnv1a
         );
     }
     s
+}
+
+/// A CSV field in quotes, its quotes doubled (RFC 4180); line breaks become spaces.
+fn quoted(text: &str) -> String {
+    format!(
+        "\"{}\"",
+        text.replace('"', "\"\"").replace(['\n', '\r'], " ")
+    )
 }
 
 /// The same cells as a Markdown table, the paper's link 0 and link 1 first.

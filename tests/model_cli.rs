@@ -178,7 +178,12 @@ fn bad_arguments_exit_2() {
     );
     assert_input_error(
         &["model", "configs/robots/gmf_a500.urdf", "--qd", "1,abc"],
-        "'abc' is not a finite number",
+        "'abc' is not a number of magnitude at most 1e6",
+    );
+    // A state so large that the dynamics would overflow to inf is refused, not printed.
+    assert_input_error(
+        &["model", "configs/robots/gmf_a500.urdf", "--qd", "1e308,0"],
+        "'1e308' is not a number of magnitude at most 1e6",
     );
     assert_input_error(
         &[

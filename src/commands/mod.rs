@@ -81,6 +81,9 @@ pub fn check_output(flag: &str, out: &Path, inputs: &[&Path]) -> Result<(), CliE
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointVector(pub Vec<f64>);
 
+/// The largest magnitude of a joint state value on the command line (rad, rad/s, rad/s^2).
+pub const MAX_STATE: f64 = 1e6;
+
 /// Parse `a,b,c` into numbers (clap value parser for joint vectors).
 pub fn parse_vector(text: &str) -> Result<JointVector, String> {
     text.split(',')
@@ -88,9 +91,11 @@ pub fn parse_vector(text: &str) -> Result<JointVector, String> {
             let item = item.trim();
             item.parse::<f64>()
                 .ok()
-                .filter(|v| v.is_finite())
+                .filter(|v| v.is_finite() && v.abs() <= MAX_STATE)
                 .ok_or_else(|| {
-                    format!("'{item}' is not a finite number (write values as 0.1,0.2,..)")
+                    format!(
+                        "'{item}' is not a number of magnitude at most {MAX_STATE:e} (write values as 0.1,0.2,..)"
+                    )
                 })
         })
         .collect::<Result<_, _>>()

@@ -103,6 +103,16 @@ fn evaluate(robot: &Robot, args: &ModelArgs) -> Result<Evaluation, CliError> {
 pub fn run(args: &ModelArgs) -> Result<(), CliError> {
     let robot = Robot::from_urdf_file(&args.urdf)?;
     let eval = evaluate(&robot, args)?;
+    let mut results = [&eval.bias, &eval.gravity, &eval.rnea]
+        .into_iter()
+        .flatten()
+        .chain(eval.mass_matrix.iter().flatten());
+    if results.any(|v| !v.is_finite()) {
+        return Err(CliError::Run(format!(
+            "the dynamics of '{}' at this state are not finite (its masses, lengths or the state overflow double precision); nothing is printed",
+            robot.name
+        )));
+    }
     if args.json {
         println!("{}", to_json(&robot, &eval, args.gravity == OnOff::On));
     } else {

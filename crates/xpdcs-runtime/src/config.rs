@@ -439,7 +439,18 @@ impl Experiment {
         law: Option<LawName>,
     ) -> Result<Experiment, ConfigError> {
         let src = Source { path, text: &text };
-        let mut cfg: ExperimentConfig = src.parse()?;
+        let mut cfg: ExperimentConfig = src.parse().map_err(|e| {
+            if src.has_top_level(&["node", "link", "protocol"]) {
+                src.error(
+                    None,
+                    "",
+                    "this is a topology file, not an experiment config",
+                    "give it as the first argument, and an experiment (see configs/) with --config",
+                )
+            } else {
+                e
+            }
+        })?;
         if let Some(law) = law {
             cfg.controller.law = law;
         }

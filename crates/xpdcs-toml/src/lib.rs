@@ -193,6 +193,14 @@ impl Source<'_> {
         self.bounded(key, span_of(value), *value.get_ref(), bound)
     }
 
+    /// Whether the file's top level has any of `keys`: how a file of one kind, passed where
+    /// another belongs, is recognized (it parses as TOML, but not as what was asked for).
+    pub fn has_top_level(&self, keys: &[&str]) -> bool {
+        self.text
+            .parse::<toml::Table>()
+            .is_ok_and(|t| keys.iter().any(|k| t.contains_key(*k)))
+    }
+
     /// A value that must be positive and finite.
     pub fn positive(&self, key: &str, value: &Spanned<f64>) -> Result<f64, ConfigError> {
         let v = *value.get_ref();

@@ -355,7 +355,18 @@ impl Topology {
     /// Validate topology text; `path` names it in errors.
     pub fn from_str(text: &str, path: &Path) -> Result<Topology, ConfigError> {
         let src = Source { path, text };
-        let file: TopologyFile = src.parse()?;
+        let file: TopologyFile = src.parse().map_err(|e| {
+            if src.has_top_level(&["controller", "reference", "plant"]) {
+                src.error(
+                    None,
+                    "",
+                    "this is an experiment config, not a topology",
+                    "pass it with --config FILE, and give a topology file (see topologies/) as the first argument",
+                )
+            } else {
+                e
+            }
+        })?;
         Validator { src }.topology(file)
     }
 }

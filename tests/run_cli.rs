@@ -141,7 +141,7 @@ fn bad_input_exits_2() {
         ),
         (
             &["run", "topologies/star.toml", "--duration", "-1"],
-            "--duration must be a positive number",
+            "--duration -1: allowed 0.001 to 1e6 s",
         ),
     ];
     for (args, needle) in cases {

@@ -27,9 +27,17 @@ pub struct CheckArgs {
     /// count (2: gmf_a500, 3: planar3, 6: puma560 in configs/robots/).
     #[arg(long)]
     pub robot: Option<PathBuf>,
-    /// The control law whose operation count sets the controller's compute time.
-    #[arg(long, value_enum, default_value_t = LawArg::Nlct)]
-    pub law: LawArg,
+    /// The control law whose operation count sets the controller's compute time [default:
+    /// the experiment's law with --config, nlct without].
+    #[arg(long, value_enum)]
+    pub law: Option<LawArg>,
+    /// Also validate an experiment on this topology exactly as `run --config` does at its
+    /// start (robot, gains, drives against the rate, the run's memory), and time its law.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Simulated seconds for the run checks (default: the experiment's duration_s, or 10).
+    #[arg(long, allow_negative_numbers = true)]
+    pub duration: Option<f64>,
     /// Print one JSON object instead of tables.
     #[arg(long)]
     pub json: bool,
@@ -86,6 +94,13 @@ pub fn workload(robot: &Robot, law: LawArg) -> Workload {
 }
 
 pub fn run(args: &CheckArgs) -> Result<(), CliError> {
+    if let Some(d) = args.duration {
+        super::run::check_duration(d)?;
+    }
+    if let Some(config) = &args.config {
+        return with_experiment(args, config);
+    }
+    let law = args.law.unwrap_or(LawArg::Nlct);
     let topology = Topology::load(&args.topology).map_err(|e| CliError::Input(e.to_string()))?;
     let joints = topology
         .joints
@@ -99,12 +114,43 @@ pub fn run(args: &CheckArgs) -> Result<(), CliError> {
     let bound = topology
         .bind(&names)
         .map_err(|e| CliError::Input(e.to_string()))?;
-    let work = workload(&robot, args.law);
-    let timing = bound.cycle_timing(&work);
+    let work = workload(&robot, law);
+    // What a run refuses of the network alone (routes too long for a message's hop
+    // record, a run too long to keep), refused here with the same message.
+    xpdcs_runtime::Plan::new(bound.clone(), &work, args.duration.unwrap_or(10.0))
+        .map_err(super::run::run_error)?;
+    print(args, &bound, &robot, law, &work)
+}
+
+/// `check --config`: the experiment is built and planned as `run` builds and plans it, so
+/// that what one refuses the other refuses, with one message.
+fn with_experiment(args: &CheckArgs, config: &Path) -> Result<(), CliError> {
+    let (experiment, bound) =
+        super::run::load(&args.topology, config, args.robot.as_deref(), args.law)?;
+    let duration = args.duration.unwrap_or(experiment.duration_s);
+    xpdcs_runtime::plan(bound.clone(), &experiment, duration, false)
+        .map_err(super::run::run_error)?;
+    let law = match experiment.controller.kind() {
+        xpdcs_control::LawKind::Pd => LawArg::Pd,
+        xpdcs_control::LawKind::Nlct => LawArg::Nlct,
+        xpdcs_control::LawKind::Anlct => LawArg::Anlct,
+    };
+    let work = xpdcs_runtime::workload(&experiment);
+    print(args, &bound, &experiment.robot, law, &work)
+}
+
+fn print(
+    args: &CheckArgs,
+    bound: &BoundTopology,
+    robot: &Robot,
+    law: LawArg,
+    work: &Workload,
+) -> Result<(), CliError> {
+    let timing = bound.cycle_timing(work);
     if args.json {
-        println!("{}", to_json(&bound, &robot, args.law, &work, &timing));
+        println!("{}", to_json(bound, robot, law, work, &timing));
     } else {
-        print!("{}", to_text(&bound, &robot, args.law, &work, &timing));
+        print!("{}", to_text(bound, robot, law, work, &timing));
     }
     Ok(())
 }

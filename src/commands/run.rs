@@ -162,9 +162,9 @@ pub fn run_error(e: RunError) -> CliError {
     }
 }
 
-/// The experiment and its topology bound to the robot: what `run` and every `node` of a
-/// process-isolated run build alike, so they agree on the plan.
-fn load(
+/// The experiment and its topology bound to the robot: what `run`, `check --config` and
+/// every `node` of a process-isolated run build alike, so they agree on the plan.
+pub fn load(
     topology: &Path,
     config: &Path,
     robot: Option<&Path>,
@@ -178,6 +178,19 @@ fn load(
         .bind(&names)
         .map_err(|e| CliError::Input(e.to_string()))?;
     Ok((experiment, bound))
+}
+
+/// `--duration` within the bound of an experiment's `duration_s`.
+pub fn check_duration(d: f64) -> Result<(), CliError> {
+    let bound = xpdcs_runtime::config::DURATION_S;
+    if bound.admits(d) {
+        Ok(())
+    } else {
+        Err(CliError::Input(format!(
+            "--duration {d}: {} of simulated time",
+            bound.describe()
+        )))
+    }
 }
 
 pub fn law_name(l: LawArg) -> LawName {
@@ -198,12 +211,8 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             "{DEFAULT_CONFIG} not found (run from the repository root, or pass --config FILE)"
         )));
     }
-    if let Some(d) = args.duration
-        && !(d.is_finite() && d > 0.0)
-    {
-        return Err(CliError::Input(format!(
-            "--duration must be a positive number of seconds, got {d}"
-        )));
+    if let Some(d) = args.duration {
+        check_duration(d)?;
     }
     let (experiment, bound) = load(
         &args.topology,

@@ -23,6 +23,7 @@ mod options;
 mod packet;
 mod plan;
 mod plant;
+pub mod report;
 mod roles;
 mod run;
 mod stats;

@@ -1,0 +1,210 @@
+//! A run's summary rebuilt from its MCAP log alone (`xpdcs report`): tracking norms from
+//! the logged errors, late commands and overruns from the schedule, latency and the rest
+//! from the end-of-run records. The file's structure is checked first
+//! ([`xpdcs_log::check`]), so the MCAP reader only sees well-formed files; a reader panic
+//! on one it still cannot read is contained as that file's error.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde_json::Value;
+use xpdcs_control::ErrorNorms;
+use xpdcs_log::schema;
+
+use crate::stats::quantile;
+use crate::summary::{ChannelSummary, JointSummary, LinkSummary, NodeSummary, RunEnd, Summary};
+
+/// The summary of the log at `log`; the error says what is wrong with the file.
+pub fn summarize(log: &Path) -> Result<Summary, String> {
+    let bytes = xpdcs_log::check::read_file(log)?;
+    from_log_bytes(log, &bytes)
+}
+
+/// The summary of a log's bytes, as if read from `log` (which names it in the summary).
+pub fn from_log_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
+    // The structure first, so that the MCAP reader only ever sees a well-formed file.
+    xpdcs_log::check::check(bytes).map_err(|e| e.to_string())?;
+    let summary = contain_panics(|| from_bytes(log, bytes)).unwrap_or_else(|panic| {
+        Err(format!("corrupted: the MCAP reader failed on it ({panic})"))
+    })?;
+    match summary.non_finite() {
+        Some(field) => Err(format!(
+            "the log yields a value that is not finite ({field}): it is damaged or not written by xpdcs"
+        )),
+        None => Ok(summary),
+    }
+}
+
+/// Run `f`, turning a panic into its message, quietly: a reader's panic on a damaged file
+/// is that file's error, not a crash.
+fn contain_panics<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    std::panic::set_hook(hook);
+    result.map_err(|payload| {
+        payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic".into())
+    })
+}
+
+fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
+    let meta = metadata(bytes)?;
+    let get = |k: &str| {
+        meta.get(k)
+            .cloned()
+            .ok_or_else(|| fail(format!("metadata lacks '{k}': is this an xpdcs run log?")))
+    };
+    let rate_hz: f64 = get("rate_hz")?
+        .parse()
+        .ok()
+        .filter(|r| xpdcs_topology::RATE_HZ.admits(*r))
+        .ok_or_else(|| {
+            fail(format!(
+                "metadata rate_hz is not a rate a run can have ({})",
+                xpdcs_topology::RATE_HZ.describe()
+            ))
+        })?;
+    let names: Vec<String> = get("joints")?.split(',').map(str::to_string).collect();
+    if names.len() > xpdcs_topology::MAX_JOINTS || names.iter().any(String::is_empty) {
+        return Err(fail(
+            "metadata joints is not a list of joint names: is this an xpdcs run log?",
+        ));
+    }
+    let mut norms = ErrorNorms::new(names.len());
+    let mut error = vec![0.0; names.len()];
+    let (mut cycles, mut late, mut applied, mut overruns) = (0u64, 0u64, 0u64, 0u64);
+    let mut jitter: Vec<u64> = Vec::new();
+    let mut channels: Vec<ChannelSummary> = Vec::new();
+    let mut links: Vec<LinkSummary> = Vec::new();
+    let mut nodes: Vec<NodeSummary> = Vec::new();
+    let mut end: Option<RunEnd> = None;
+    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+    let stream =
+        mcap::MessageStream::new(bytes).map_err(|e| fail(format!("unreadable MCAP: {e}")))?;
+    for message in stream {
+        let message = message.map_err(|e| fail(format!("damaged or truncated MCAP ({e})")))?;
+        let topic = message.channel.topic.as_str();
+        *counts.entry(topic.to_string()).or_insert(0) += 1;
+        let wanted = [
+            schema::TRACKING_ERROR.0,
+            schema::CYCLE.0,
+            schema::LATENCY.0,
+            schema::LINKS.0,
+            schema::NODES.0,
+            schema::RUN_END.0,
+        ];
+        if !wanted.contains(&topic) {
+            continue;
+        }
+        let v: Value = serde_json::from_slice(&message.data)
+            .map_err(|e| fail(format!("{topic}: not JSON: {e}")))?;
+        let number = |v: &Value, k: &str| {
+            v[k].as_f64()
+                .ok_or_else(|| fail(format!("{topic}: field '{k}' missing")))
+        };
+        match topic {
+            t if t == schema::TRACKING_ERROR.0 => {
+                for (j, name) in names.iter().enumerate() {
+                    error[j] = number(&v, name)?;
+                }
+                norms.add(&error, 1.0 / rate_hz);
+                cycles += 1;
+            }
+            t if t == schema::CYCLE.0 => {
+                late += number(&v, "late_commands")? as u64;
+                applied += number(&v, "commands_applied")? as u64;
+                overruns += u64::from(v["overrun"].as_bool() == Some(true));
+                jitter.push((number(&v, "release_jitter_s")? * 1e9).round().max(0.0) as u64);
+            }
+            t if t == schema::LATENCY.0 => channels.push(record(topic, v)?),
+            t if t == schema::LINKS.0 => links.push(record(topic, v)?),
+            t if t == schema::NODES.0 => nodes.push(record(topic, v)?),
+            _ => end = Some(record(topic, v)?),
+        }
+    }
+    if cycles == 0 {
+        return Err(fail(
+            "no /tracking_error messages: is this an xpdcs run log?",
+        ));
+    }
+    let end = end.ok_or_else(|| fail("no /run/end record: the run did not complete (its cycles are still readable with any MCAP viewer)"))?;
+    if end.apply_s.len() != names.len() {
+        return Err(fail("/run/end: one delay per joint expected"));
+    }
+    let pacing = get("pacing")?;
+    jitter.sort_unstable();
+    let realtime = pacing == "realtime";
+    let jitter_at = |p: f64| realtime.then(|| quantile(&jitter, p) as f64 * 1e-9);
+    let duration_s = cycles as f64 / rate_hz;
+    Ok(Summary {
+        topology: get("topology")?,
+        robot: get("robot")?,
+        law: get("law")?,
+        isolation: get("isolation")?,
+        pacing,
+        duration_s,
+        cycles,
+        rate_hz,
+        achieved_rate_hz: end.achieved_rate_hz,
+        joints: names
+            .iter()
+            .enumerate()
+            .map(|(j, name)| JointSummary {
+                name: name.clone(),
+                l2_paper: norms.l2_paper(j),
+                rms: norms.rms(j),
+                max_abs: norms.max_abs(j),
+                predicted_apply_s: end.apply_s[j][0],
+                apply_delay_p50_s: end.apply_s[j][1],
+                apply_delay_max_s: end.apply_s[j][2],
+            })
+            .collect(),
+        channels,
+        links,
+        nodes,
+        commands_applied: applied,
+        late_commands: late,
+        unused_samples: end.unused_samples,
+        skipped_samples: end.skipped_samples,
+        overruns,
+        jitter_p50_s: jitter_at(0.5),
+        jitter_p99_s: jitter_at(0.99),
+        jitter_max_s: realtime.then(|| jitter.last().copied().unwrap_or(0) as f64 * 1e-9),
+        slack_s: end.slack_s,
+        predicted_fits: end.predicted_fits,
+        deadlock: end.deadlock,
+        wall_s: end.wall_s,
+        realtime_factor: end.realtime_factor,
+        trajectory_fnv1a: end.trajectory_fnv1a,
+        log_file: Some(log.display().to_string()),
+        log_messages: Some(counts),
+    })
+}
+
+/// An end-of-run record as the summary type it was written from.
+fn record<T: serde::de::DeserializeOwned>(topic: &str, v: Value) -> Result<T, String> {
+    serde_json::from_value(v).map_err(|e| fail(format!("{topic}: {e}")))
+}
+
+/// The run's metadata record.
+fn metadata(bytes: &[u8]) -> Result<BTreeMap<String, String>, String> {
+    let summary = mcap::Summary::read(bytes)
+        .map_err(|e| fail(format!("the file was not finished or is damaged ({e}): a run killed before it could close its log leaves its complete chunks readable by a streaming MCAP reader")))?
+        .ok_or_else(|| fail("the file was not finished (no summary section): the run was killed before it could close its log; its complete chunks are still readable by a streaming MCAP reader"))?;
+    for index in &summary.metadata_indexes {
+        if index.name == "xpdcs.run" {
+            let record =
+                mcap::read::metadata(bytes, index).map_err(|e| fail(format!("metadata: {e}")))?;
+            return Ok(record.metadata);
+        }
+    }
+    Err(fail("no xpdcs.run metadata: is this an xpdcs run log?"))
+}
+
+fn fail(what: impl std::fmt::Display) -> String {
+    what.to_string()
+}

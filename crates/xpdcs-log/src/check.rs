@@ -9,7 +9,7 @@
 //! decompressed once), which costs a small fraction of reading the messages themselves.
 
 use std::fmt;
-use std::io::Read;
+use std::io::Read as _;
 
 /// The largest decompressed chunk accepted. xpdcs writes chunks of under 1 MiB; other
 /// writers' defaults are a few MiB.
@@ -140,27 +140,9 @@ fn records(
     Ok(())
 }
 
-/// The largest log file read (it is read whole into memory).
-pub const MAX_FILE_BYTES: u64 = 4 << 30;
-
-/// Read a log file whole: a regular file of at most [`MAX_FILE_BYTES`] (a FIFO or a device
-/// would block or never end).
+/// Read a log file whole: a regular file of at most [`xpdcs_files::MAX_LOG_BYTES`].
 pub fn read_file(path: &std::path::Path) -> Result<Vec<u8>, String> {
-    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read the file: {e}"))?;
-    if !meta.is_file() {
-        return Err("not a regular file (a directory, FIFO or device): name a .mcap log".into());
-    }
-    if meta.len() > MAX_FILE_BYTES {
-        return Err(format!(
-            "{} bytes, more than the {MAX_FILE_BYTES} a log may have",
-            meta.len()
-        ));
-    }
-    let mut bytes = Vec::with_capacity(meta.len() as usize);
-    std::fs::File::open(path)
-        .and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes))
-        .map_err(|e| format!("cannot read the file: {e}"))?;
-    Ok(bytes)
+    xpdcs_files::read(path, xpdcs_files::MAX_LOG_BYTES)
 }
 
 /// Check the whole file.

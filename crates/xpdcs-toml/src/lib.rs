@@ -110,11 +110,11 @@ pub fn unspanned<T>(value: T) -> Spanned<T> {
 
 /// Read a whole file, as a [`ConfigError`] if it cannot be read.
 pub fn read(path: &Path, what: &str) -> Result<String, ConfigError> {
-    std::fs::read_to_string(path).map_err(|e| ConfigError {
+    xpdcs_files::read_text(path, xpdcs_files::MAX_TOML_BYTES).map_err(|message| ConfigError {
         file: path.to_path_buf(),
         position: None,
         key: String::new(),
-        message: format!("cannot read the file: {e}"),
+        message,
         hint: format!("check the path; {what}"),
     })
 }

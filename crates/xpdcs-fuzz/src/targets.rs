@@ -1,0 +1,280 @@
+//! What each fuzz target feeds its input to: the same functions the CLI calls, from the
+//! parser through what a run does with what the parser accepts.
+
+use std::path::{Path, PathBuf};
+
+use xpdcs_dynamics::Robot;
+use xpdcs_runtime::{Experiment, IsolationMode, RunOptions};
+use xpdcs_topology::{BoundTopology, Topology};
+
+use crate::mutate::{self, Rng};
+
+/// The repository, for the shipped files that seed the targets.
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Target {
+    Urdf,
+    Topology,
+    Experiment,
+    Log,
+}
+
+impl Target {
+    pub const ALL: [Target; 4] = [
+        Target::Urdf,
+        Target::Topology,
+        Target::Experiment,
+        Target::Log,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Target::Urdf => "urdf",
+            Target::Topology => "topology",
+            Target::Experiment => "experiment",
+            Target::Log => "log",
+        }
+    }
+
+    pub fn named(name: &str) -> Option<Target> {
+        Target::ALL.into_iter().find(|t| t.name() == name)
+    }
+
+    /// Where this target's regression inputs live: every input that ever crashed it.
+    pub fn fixtures(self) -> PathBuf {
+        repo().join("tests/fixtures/fuzz").join(self.name())
+    }
+
+    /// The shipped files of this kind, the defective fixtures, and the regressions.
+    pub fn seeds(self) -> Vec<Vec<u8>> {
+        let repo = repo();
+        let dirs: Vec<(PathBuf, &str)> = match self {
+            Target::Urdf => vec![
+                (repo.join("configs/robots"), "urdf"),
+                (repo.join("tests/fixtures/bad-urdf"), "urdf"),
+            ],
+            Target::Topology => vec![
+                (repo.join("topologies"), "toml"),
+                (repo.join("tests/fixtures/bad-topology"), "toml"),
+            ],
+            Target::Experiment => vec![
+                (repo.join("configs"), "toml"),
+                (repo.join("tests/fixtures/bad-sweep"), "toml"),
+            ],
+            Target::Log => Vec::new(),
+        };
+        let mut seeds: Vec<Vec<u8>> = dirs
+            .iter()
+            .flat_map(|(dir, ext)| files(dir, Some(ext)))
+            .filter_map(|p| std::fs::read(p).ok())
+            .collect();
+        if self == Target::Log {
+            seeds.extend(log_seeds());
+        }
+        seeds.extend(
+            files(&self.fixtures(), None)
+                .into_iter()
+                .filter_map(|p| std::fs::read(p).ok()),
+        );
+        seeds
+    }
+
+    /// The largest input the CLI reads for this target: larger ones never reach a parser.
+    pub fn max_bytes(self) -> u64 {
+        match self {
+            Target::Urdf => xpdcs_files::MAX_URDF_BYTES,
+            Target::Topology | Target::Experiment => xpdcs_files::MAX_TOML_BYTES,
+            Target::Log => xpdcs_files::MAX_LOG_BYTES,
+        }
+    }
+
+    pub fn mutate(self, rng: &mut Rng, input: &mut Vec<u8>, other: &[u8]) {
+        match self {
+            Target::Log => mutate::log(rng, input),
+            _ => mutate::text(rng, input, other),
+        }
+    }
+}
+
+/// The files of `dir` (with extension `ext`), sorted so that seeds are deterministic.
+pub fn files(dir: &Path, ext: Option<&str>) -> Vec<PathBuf> {
+    let mut out: Vec<PathBuf> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.is_file() && ext.is_none_or(|x| p.extension().is_some_and(|e| e == x)))
+        .collect();
+    out.sort();
+    out
+}
+
+/// Logs of short runs: a PD run on the star, and ANLCT on the star with a host (estimates).
+fn log_seeds() -> Vec<Vec<u8>> {
+    let repo = repo();
+    let dir = std::env::temp_dir().join(format!("xpdcs-fuzz-seeds-{}", std::process::id()));
+    let _ = std::fs::create_dir_all(&dir);
+    let mut out = Vec::new();
+    for (topology, law) in [("star", None), ("star-host", Some("anlct"))] {
+        let law = law.map(|_| xpdcs_runtime::config::LawName::Anlct);
+        let Ok(experiment) = Experiment::load(&repo.join("configs/fig4.toml"), None, law) else {
+            continue;
+        };
+        let Some(bound) = bind(
+            &repo.join(format!("topologies/{topology}.toml")),
+            &experiment,
+        ) else {
+            continue;
+        };
+        let log = dir.join(format!("{topology}.mcap"));
+        let options = RunOptions {
+            duration_s: Some(0.1),
+            log: Some(log.clone()),
+            ..RunOptions::new(IsolationMode::Inline)
+        };
+        if xpdcs_runtime::run(bound, &experiment, options).is_ok()
+            && let Ok(bytes) = std::fs::read(&log)
+        {
+            out.push(bytes);
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    out
+}
+
+fn bind(topology: &Path, experiment: &Experiment) -> Option<BoundTopology> {
+    let names: Vec<&str> = experiment.robot.joint_names().collect();
+    Topology::load(topology).ok()?.bind(&names).ok()
+}
+
+/// A few cycles of what passed validation: a run is where accepted input does its damage.
+fn run_briefly(bound: BoundTopology, experiment: &Experiment) -> String {
+    let options = RunOptions {
+        duration_s: Some(0.01),
+        ..RunOptions::new(IsolationMode::Inline)
+    };
+    match xpdcs_runtime::run(bound, experiment, options) {
+        Ok(out) => match out.summary.non_finite() {
+            Some(field) => panic!("a run printed as a result has a non-finite {field}"),
+            None => "ran".into(),
+        },
+        Err(e) => outcome(&e.to_string()),
+    }
+}
+
+/// The outcomes of inputs that were accepted all the way (the rest are errors).
+pub const ACCEPTED: [&str; 4] = ["ran", "read", "loaded", "valid"];
+
+/// An error's first words: distinct ones are distinct paths through the validation.
+fn outcome(message: &str) -> String {
+    let text = message.split_once(": ").map_or(message, |(_, rest)| rest);
+    text.chars()
+        .filter(|c| !c.is_ascii_digit())
+        .take(48)
+        .collect()
+}
+
+/// The experiment every topology of the robot's joint count is run with.
+fn experiment_for(dof: usize) -> Option<&'static Experiment> {
+    use std::sync::OnceLock;
+    static FIG4: OnceLock<Option<Experiment>> = OnceLock::new();
+    (dof == 2)
+        .then(|| {
+            FIG4.get_or_init(|| {
+                Experiment::load(&repo().join("configs/fig4.toml"), None, None).ok()
+            })
+            .as_ref()
+        })
+        .flatten()
+}
+
+/// Feed `input` to `target`; returns a name for what happened (its outcome class). A panic
+/// escaping this is a crash; so is an abort or a hang, which the supervisor sees.
+pub fn exec(target: Target, input: &[u8]) -> String {
+    if input.len() as u64 > target.max_bytes() {
+        return "too large to read".into();
+    }
+    let text = String::from_utf8_lossy(input);
+    match target {
+        Target::Urdf => match Robot::from_urdf_str(&text, "fuzz.urdf") {
+            Err(e) => outcome(&e.message),
+            Ok(robot) => {
+                let n = robot.dof();
+                let mut ws = robot.workspace();
+                let mut m = xpdcs_dynamics::nalgebra::DMatrix::zeros(n, n);
+                robot.mass_matrix(&mut ws, &vec![0.1; n], &mut m);
+                let settings = xpdcs_runtime::config::PlantConfig::default();
+                let src = xpdcs_toml::Source {
+                    path: Path::new("fuzz.toml"),
+                    text: "",
+                };
+                match settings.build(&src, &robot) {
+                    Ok(plant) => match step_plant(&robot, &plant) {
+                        Ok(()) => "loaded".into(),
+                        Err(e) => outcome(&e),
+                    },
+                    Err(e) => outcome(&e.message),
+                }
+            }
+        },
+        Target::Topology => match Topology::from_str(&text, Path::new("fuzz.toml")) {
+            Err(e) => outcome(&e.message),
+            Ok(topology) => {
+                let joints = topology.joints.unwrap_or(2);
+                let Some(experiment) = experiment_for(joints) else {
+                    return "valid".into();
+                };
+                let names: Vec<&str> = experiment.robot.joint_names().collect();
+                match topology.bind(&names) {
+                    Err(e) => outcome(&e.message),
+                    Ok(bound) => {
+                        // check's model of a cycle, then a run's plan and a few cycles.
+                        let _ = bound.cycle_timing(&xpdcs_runtime::workload(experiment));
+                        match xpdcs_runtime::plan(bound.clone(), experiment, 0.01, false) {
+                            Err(e) => outcome(&e.to_string()),
+                            Ok(_) => run_briefly(bound, experiment),
+                        }
+                    }
+                }
+            }
+        },
+        Target::Experiment => {
+            let path = repo().join("configs/fuzz.toml");
+            match Experiment::parse(&path, text.into_owned(), None, None) {
+                Err(e) => outcome(&e.message),
+                Ok(experiment) => {
+                    let topology = match experiment.robot.dof() {
+                        2 => "star",
+                        6 => "puma-tree",
+                        _ => return "valid".into(),
+                    };
+                    let Some(bound) = bind(
+                        &repo().join(format!("topologies/{topology}.toml")),
+                        &experiment,
+                    ) else {
+                        return "unbound".into();
+                    };
+                    match xpdcs_runtime::plan(bound.clone(), &experiment, 0.01, false) {
+                        Err(e) => outcome(&e.to_string()),
+                        Ok(_) => run_briefly(bound, &experiment),
+                    }
+                }
+            }
+        }
+        Target::Log => match xpdcs_runtime::report::from_log_bytes(Path::new("fuzz.mcap"), input) {
+            Ok(_) => "read".into(),
+            Err(e) => outcome(&e),
+        },
+    }
+}
+
+/// A plant built from the robot as a run builds it, stepped once.
+fn step_plant(robot: &Robot, settings: &xpdcs_plant::PlantSettings) -> Result<(), String> {
+    let mut plant = xpdcs_plant::Plant::new(robot, settings, 800.0).map_err(|e| e.0)?;
+    plant.command(0, 1.0);
+    plant.advance_period();
+    Ok(())
+}

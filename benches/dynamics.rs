@@ -1,4 +1,5 @@
-//! Per-call cost of the rigid-body algorithms on the shipped robots (2, 3 and 6 DoF).
+//! Per-call cost of the rigid-body algorithms on the shipped robots (2, 3 and 6 DoF), and
+//! the cost of loading a URDF of many links.
 //!
 //! `cargo bench --bench dynamics`; the closing notes quote the medians.
 
@@ -64,10 +65,49 @@ fn dynamics(c: &mut Criterion) {
     }
 }
 
+/// One moving link followed by `fixed` links welded to it: the shape that made loading
+/// quadratic in links (line lookup and link lookup each scanned the file).
+fn fixed_links_urdf(fixed: usize) -> String {
+    let inertial = "<inertial><origin xyz=\"0.1 0 0\" rpy=\"0 0 0\"/><mass value=\"1\"/>\
+        <inertia ixx=\"0.01\" ixy=\"0\" ixz=\"0\" iyy=\"0.01\" iyz=\"0\" izz=\"0.01\"/></inertial>";
+    let mut s = format!(
+        "<robot name=\"long\"><link name=\"base\"/><joint name=\"j0\" type=\"continuous\">\
+         <parent link=\"base\"/><child link=\"l0\"/><axis xyz=\"0 0 1\"/></joint>\n\
+         <link name=\"l0\">{inertial}</link>\n"
+    );
+    for i in 1..=fixed {
+        s.push_str(&format!(
+            "<joint name=\"f{i}\" type=\"fixed\"><parent link=\"l{}\"/><child link=\"l{i}\"/>\
+             <origin xyz=\"0.001 0 0\" rpy=\"0 0 0\"/></joint>\n<link name=\"l{i}\"/>\n",
+            i - 1
+        ));
+    }
+    s.push_str("</robot>\n");
+    s
+}
+
+/// Loading is linear in links: 20,000 fixed links take twice as long as 10,000.
+fn loading(c: &mut Criterion) {
+    let mut group = c.benchmark_group("urdf_load");
+    for fixed in [10_000, 20_000] {
+        let text = fixed_links_urdf(fixed);
+        group.bench_function(format!("{fixed}_fixed_links"), |b| {
+            b.iter(|| Robot::from_urdf_str(black_box(&text), "long.urdf").expect("valid"))
+        });
+    }
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(50).warm_up_time(std::time::Duration::from_millis(500))
         .measurement_time(std::time::Duration::from_secs(2));
     targets = dynamics
 }
-criterion_main!(benches);
+criterion_group! {
+    name = load;
+    config = Criterion::default().sample_size(10).warm_up_time(std::time::Duration::from_millis(500))
+        .measurement_time(std::time::Duration::from_secs(5));
+    targets = loading
+}
+criterion_main!(benches, load);

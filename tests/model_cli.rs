@@ -150,6 +150,9 @@ fn every_malformed_urdf_exits_2_with_its_message() {
         ("revolute_without_limit.urdf", "needs <limit>"),
         ("floating_joint.urdf", "not supported"),
         ("zero_mass.urdf", "mass 0 kg is out of range"),
+        ("mass_1e308.urdf", "mass 1e308 kg is out of range"),
+        ("mass_1e-300.urdf", "mass 1e-300 kg is out of range"),
+        ("origin_1e308.urdf", "of magnitude at most 100"),
         ("not_xml.urdf", "not well-formed XML"),
         ("arm.urdf.xacro", "xacro"),
     ];

@@ -419,32 +419,21 @@ impl ControllerConfig {
     pub fn build(&self, src: &Source, robot: &Robot) -> Result<Controller, ConfigError> {
         let gains = self.gains(src, robot)?;
         let model = self.model(src, robot)?;
+        // Checked whatever the law: `--controller anlct` or a sweep's laws may use them.
+        let a = &self.adaptation;
+        let adaptation = Adaptation {
+            gamma_m: src.within("controller.adaptation.gamma_m", &a.gamma_m, &ADAPTATION)?,
+            gamma_c: src.within("controller.adaptation.gamma_c", &a.gamma_c, &ADAPTATION)?,
+            epsilon: src.within("controller.adaptation.epsilon", &a.epsilon, &ADAPTATION)?,
+            initial: match a.initial {
+                InitialName::Zero => InitialEstimate::Zero,
+                InitialName::True | InitialName::Model => InitialEstimate::Model,
+            },
+        };
         Ok(match self.law {
             LawName::Pd => Controller::pd(gains),
             LawName::Nlct => Controller::nlct(model, gains),
             LawName::Anlct => {
-                let a = &self.adaptation;
-                let adaptation = Adaptation {
-                    gamma_m: src.within(
-                        "controller.adaptation.gamma_m",
-                        &a.gamma_m,
-                        &ADAPTATION,
-                    )?,
-                    gamma_c: src.within(
-                        "controller.adaptation.gamma_c",
-                        &a.gamma_c,
-                        &ADAPTATION,
-                    )?,
-                    epsilon: src.within(
-                        "controller.adaptation.epsilon",
-                        &a.epsilon,
-                        &ADAPTATION,
-                    )?,
-                    initial: match a.initial {
-                        InitialName::Zero => InitialEstimate::Zero,
-                        InitialName::True | InitialName::Model => InitialEstimate::Model,
-                    },
-                };
                 let estimate_model = if a.initial == InitialName::True {
                     robot.clone()
                 } else {

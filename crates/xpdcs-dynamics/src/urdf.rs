@@ -443,8 +443,10 @@ impl Builder<'_> {
                 name,
                 Kind::BadMass,
                 format!(
-                    "mass {mass} kg is out of range: allowed {:e} to {:e} kg",
-                    MASS_KG.0, MASS_KG.1
+                    "mass {} kg is out of range: allowed {:e} to {:e} kg",
+                    if mass == 0.0 { "0".into() } else { format!("{mass:e}") },
+                    MASS_KG.0,
+                    MASS_KG.1
                 ),
                 "set <mass value> to the link's mass in kg, or drop <inertial> from a massless frame".into(),
             ));

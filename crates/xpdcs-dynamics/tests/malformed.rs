@@ -90,6 +90,24 @@ const CASES: &[(&str, Kind, Option<u32>, &str)] = &[
         Some(7),
         "mass 0 kg is out of range",
     ),
+    (
+        "mass_1e308.urdf",
+        Kind::BadMass,
+        Some(7),
+        "mass 1e308 kg is out of range: allowed 1e-6 to 1e5 kg",
+    ),
+    (
+        "mass_1e-300.urdf",
+        Kind::BadMass,
+        Some(7),
+        "mass 1e-300 kg is out of range",
+    ),
+    (
+        "origin_1e308.urdf",
+        Kind::VectorLength,
+        Some(12),
+        "of magnitude at most 100",
+    ),
     ("not_xml.urdf", Kind::Xml, Some(13), "not well-formed XML"),
     ("arm.urdf.xacro", Kind::Xacro, None, "xacro"),
 ];

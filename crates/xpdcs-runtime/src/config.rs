@@ -308,7 +308,10 @@ impl PlantConfig {
                 return Err(src.error(
                     span,
                     format!("{key}.counts_per_rev"),
-                    format!("{counts_per_rev} counts per revolution is less than one count"),
+                    format!(
+                        "{} counts per revolution is less than one count",
+                        xpdcs_toml::readable(counts_per_rev)
+                    ),
                     COUNTS_PER_REV.hint,
                 ));
             }

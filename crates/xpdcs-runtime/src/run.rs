@@ -64,7 +64,7 @@ pub fn plan(
     for (joint, drive) in experiment.robot.joints.iter().zip(&experiment.plant.drives) {
         drive.check(h).map_err(|e| {
             RunError::input(format!(
-                "{}: plant.drives.{}: {e} (plant.substeps is {} at {} Hz)",
+                "{}: plant.drives.{}: {e}\n  hint: raise plant.substeps (now {} at {} Hz), or soften the gear",
                 experiment.source.display(),
                 joint.name,
                 experiment.plant.substeps,

@@ -341,6 +341,12 @@ const MALFORMED: &[(&str, &str, Option<usize>, &str)] = &[
         "needs a depth",
     ),
     (
+        "depth_huge.toml",
+        "protocol.depth",
+        Some(37),
+        "100000000 is out of range: allowed 1 to 1024 messages",
+    ),
+    (
         "disconnected.toml",
         "link",
         Some(19),
@@ -364,6 +370,42 @@ const MALFORMED: &[(&str, &str, Option<usize>, &str)] = &[
         "joints",
         Some(6),
         "joint 1 has no actuator",
+    ),
+    (
+        "joints_u64_max.toml",
+        "joints",
+        Some(9),
+        "18446744073709551615 is out of range: allowed 1 to 31",
+    ),
+    (
+        "link_1e-300_mbps.toml",
+        "link_mbps",
+        Some(8),
+        "1e-300 is out of range: allowed 0.001 to 1000 Mbit/s",
+    ),
+    (
+        "name_non_ascii.toml",
+        "node.name",
+        Some(17),
+        "is not a usable node name",
+    ),
+    (
+        "name_too_long.toml",
+        "node.name",
+        Some(17),
+        "is not a usable node name",
+    ),
+    (
+        "name_with_nul.toml",
+        "node.name",
+        Some(17),
+        "is not a usable node name",
+    ),
+    (
+        "name_with_space.toml",
+        "node.name",
+        Some(17),
+        "\"act 0\" is not a usable node name",
     ),
     (
         "negative_rate.toml",
@@ -390,7 +432,21 @@ const MALFORMED: &[(&str, &str, Option<usize>, &str)] = &[
         Some(28),
         "already used by the link on line 24",
     ),
+    (
+        "rate_1e308.toml",
+        "rate_hz",
+        Some(7),
+        "1e308 is out of range: allowed 1 to 100000 Hz",
+    ),
+    ("rate_1e9.toml", "rate_hz", Some(7), "1e9 is out of range"),
+    ("rate_nan.toml", "rate_hz", Some(7), "NaN is out of range"),
     ("self_link.toml", "link.b", Some(29), "to itself"),
+    (
+        "too_many_nodes.toml",
+        "node",
+        Some(137),
+        "33 nodes, more than the 32 a network may have",
+    ),
     (
         "two_actuators_one_joint.toml",
         "joints",

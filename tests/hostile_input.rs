@@ -1,0 +1,451 @@
+//! One test per class of hostile input that once crashed, hung or printed NaN: bad
+//! numbers in experiments (each a fixture in tests/fixtures/bad-config/), unstable runs,
+//! unsafe outputs, and damaged or crafted logs. Every one exits 2 (or 1 for a valid run
+//! that fails) with a located message, and none panics.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use common::{read_log, stderr, xpdcs};
+
+fn temp(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("xpdcs-hostile-{}-{name}", std::process::id()))
+}
+
+/// Each fixture, where its error points, and what it says.
+const BAD_CONFIGS: &[(&str, &str, &str)] = &[
+    (
+        "adaptation_gamma_inf.toml",
+        ":10:26: controller.adaptation.gamma_m",
+        "inf is out of range: allowed 1e-9 to 1e6",
+    ),
+    (
+        "drive_an_integer.toml",
+        ":21:16:",
+        "expected a drive preset (ideal, fanuc-47, nsk-direct) or a table",
+    ),
+    (
+        "drive_gear_ratio_half.toml",
+        ":21:31: plant.drives.elbow.gear_ratio",
+        "0.5 is out of range: allowed 1 to 10000",
+    ),
+    (
+        "drive_ripple_cycles_nan.toml",
+        ":21:49: plant.drives.elbow.ripple_cycles",
+        "NaN is out of range",
+    ),
+    (
+        "drive_rotor_inertia_nan.toml",
+        ":21:34: plant.drives.elbow.rotor_inertia",
+        "NaN is out of range: allowed 0 to 10 kg m^2",
+    ),
+    (
+        "drive_rotor_without_stiffness.toml",
+        ":21:16: plant.drives.elbow",
+        "needs a gear stiffness",
+    ),
+    (
+        "drive_stiffness_inf.toml",
+        ":21:30: plant.drives.elbow.stiffness",
+        "inf is out of range",
+    ),
+    (
+        "drive_too_stiff_for_the_substep.toml",
+        ": plant.drives.elbow",
+        "too fast for the substep 1.25e-3 s: use at least 3x more substeps",
+    ),
+    (
+        "drive_torque_limit_zero.toml",
+        ":21:33: plant.drives.elbow.torque_limit",
+        "0 is out of range: allowed 0.001 to 1e7 N m",
+    ),
+    (
+        "drive_unknown_key.toml",
+        ":21:18:",
+        "unknown field `gear`, expected one of `preset`",
+    ),
+    (
+        "drive_viscous_1e308.toml",
+        ":21:28: plant.drives.elbow.viscous",
+        "1e308 is out of range",
+    ),
+    (
+        "duration_1e12.toml",
+        ":3:14: duration_s",
+        "1e12 is out of range: allowed 0.001 to 1e6 s",
+    ),
+    (
+        "duration_nan.toml",
+        ":3:14: duration_s",
+        "NaN is out of range",
+    ),
+    (
+        "gain_1e308.toml",
+        ":7:25: controller.gains.shoulder.kp",
+        "1e308 is out of range: allowed 1e-6 to 1e9",
+    ),
+    (
+        "gain_nan.toml",
+        ":8:34: controller.gains.elbow.kd",
+        "NaN is out of range",
+    ),
+    (
+        "mass_scale_zero.toml",
+        ":9:24: controller.model.mass_scale",
+        "0 is out of range: allowed 0.01 to 100",
+    ),
+    (
+        "model_payload_xyz_nan.toml",
+        ":9:61: controller.model.payload_xyz",
+        "NaN is out of range: allowed -100 to 100 m",
+    ),
+    (
+        "payload_attach_nan.toml",
+        ":21:39: plant.payload.attach_s",
+        "NaN is out of range: allowed 0 to 1e6 s",
+    ),
+    (
+        "payload_attach_negative.toml",
+        ":21:39: plant.payload.attach_s",
+        "-1 is out of range",
+    ),
+    (
+        "payload_mass_1e308.toml",
+        ":21:23: plant.payload.mass_kg",
+        "1e308 is out of range: allowed 0.001 to 10000 kg",
+    ),
+    (
+        "payload_xyz_nan.toml",
+        ":21:55: plant.payload.link_xyz",
+        "NaN is out of range",
+    ),
+    (
+        "reference_amplitude_nan.toml",
+        ":17:24: reference.joint.sines.amplitude",
+        "NaN is out of range",
+    ),
+    (
+        "reference_offset_1e308.toml",
+        ":16:10: reference.joint.offset",
+        "1e308 is out of range",
+    ),
+    (
+        "reference_omega_inf.toml",
+        ":17:37: reference.joint.sines.omega",
+        "inf is out of range",
+    ),
+    (
+        "sensor_counts_1e-300.toml",
+        ":21:36: plant.sensors.elbow.counts_per_rev",
+        "1e-300 counts per revolution is less than one count",
+    ),
+    (
+        "sensor_delay_1e300.toml",
+        ":21:29: plant.sensors.elbow.delay_s",
+        "1e300 is out of range: allowed 0 to 1 s",
+    ),
+    (
+        "sensor_delay_1e6.toml",
+        ":21:29: plant.sensors.elbow.delay_s",
+        "1e6 is out of range",
+    ),
+    (
+        "sensor_not_a_table.toml",
+        ":21:17:",
+        "expected a sensor table, e.g. { counts_per_rev",
+    ),
+    (
+        "substeps_2e31.toml",
+        ":19:12: plant.substeps",
+        "2147483648 is out of range: allowed 1 to 1000",
+    ),
+];
+
+/// `run` and `check --config` refuse every bad experiment with one message, located.
+#[test]
+fn every_bad_number_is_a_located_error_from_run_and_check_alike() {
+    let dir = Path::new("tests/fixtures/bad-config");
+    let mut listed: Vec<&str> = BAD_CONFIGS.iter().map(|(f, _, _)| *f).collect();
+    listed.sort_unstable();
+    let mut present: Vec<String> =
+        std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(dir))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+    present.sort_unstable();
+    assert_eq!(present, listed, "every fixture is listed, and only those");
+    for (file, at, text) in BAD_CONFIGS {
+        let path = dir.join(file);
+        let path = path.to_str().unwrap();
+        let run = xpdcs(&[
+            "run",
+            "topologies/star.toml",
+            "--config",
+            path,
+            "--duration",
+            "0.01",
+            "--json",
+        ]);
+        let check = xpdcs(&["check", "topologies/star.toml", "--config", path]);
+        let err = stderr(&run);
+        assert_eq!(run.status.code(), Some(2), "{file}: {err}");
+        assert_eq!(check.status.code(), Some(2), "{file}: {}", stderr(&check));
+        assert_eq!(err, stderr(&check), "{file}: run and check disagree");
+        assert!(
+            err.starts_with(&format!("error: {path}{at}")) && err.contains(text),
+            "{file}: expected '{path}{at}' and '{text}' in: {err}"
+        );
+        assert!(
+            err.contains("hint:") && !err.contains("panicked"),
+            "{file}: {err}"
+        );
+    }
+}
+
+/// An unstable loop is a failed run (exit 1) that says so, never inf norms with exit 0;
+/// its log is finished and holds the cycles before.
+#[test]
+fn a_diverging_run_fails_and_leaves_its_log() {
+    let config = temp("unstable.toml");
+    let text = std::fs::read_to_string("configs/fig4.toml")
+        .unwrap()
+        .replace(
+            "robots/gmf_a500.urdf",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/configs/robots/gmf_a500.urdf"),
+        )
+        .replace("kp = 2500.0", "kp = 1e9");
+    std::fs::write(&config, text).unwrap();
+    let log = temp("unstable.mcap");
+    let out = xpdcs(&[
+        "run",
+        "topologies/star.toml",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        log.to_str().unwrap(),
+        "--json",
+    ]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("the arm diverged at t = ") && err.contains("joint 'shoulder'"),
+        "{err}"
+    );
+    assert!(out.stdout.is_empty(), "nothing is printed as a result");
+    let counts = read_log(&log);
+    assert!(counts["/joint_states"] > 0, "{counts:?}");
+    let report = xpdcs(&["report", log.to_str().unwrap()]);
+    assert_eq!(report.status.code(), Some(2));
+    assert!(
+        stderr(&report).contains("the run did not complete"),
+        "{}",
+        stderr(&report)
+    );
+    for f in [config, log] {
+        std::fs::remove_file(f).ok();
+    }
+}
+
+/// Outputs are never half-written, never an input, and an unusable one is bad input.
+#[test]
+fn outputs_are_atomic_and_never_replace_an_input() {
+    let config = temp("input.toml");
+    std::fs::copy("configs/fig4.toml", &config).unwrap();
+    let before = std::fs::read(&config).unwrap();
+    for (out, needle) in [
+        ("configs/fig4.toml", "is an input of this run"),
+        ("topologies/star.toml", "is an input of this run"),
+        ("configs/robots/gmf_a500.urdf", "is an input of this run"),
+        ("/nonexistent-dir/run.mcap", "does not exist"),
+        ("/tmp", "is not a regular file"),
+        ("/dev/null", "is not a regular file"),
+    ] {
+        let run = xpdcs(&[
+            "run",
+            "topologies/star.toml",
+            "--duration",
+            "0.01",
+            "--out",
+            out,
+        ]);
+        assert_eq!(run.status.code(), Some(2), "{out}: {}", stderr(&run));
+        assert!(stderr(&run).contains(needle), "{out}: {}", stderr(&run));
+    }
+    assert_eq!(std::fs::read(&config).unwrap(), before);
+    // Two runs with one --out: both finish, and what is left is one whole log.
+    let log = temp("shared.mcap");
+    let spawn = || {
+        std::process::Command::new(env!("CARGO_BIN_EXE_xpdcs"))
+            .args([
+                "run",
+                "topologies/star.toml",
+                "--duration",
+                "2",
+                "--json",
+                "--out",
+            ])
+            .arg(&log)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (a, b) = (spawn(), spawn());
+    for run in [a, b] {
+        let out = run.wait_with_output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    assert_eq!(read_log(&log)["/joint_states"], 1600);
+    let report = xpdcs(&["report", log.to_str().unwrap()]);
+    assert!(report.status.success(), "{}", stderr(&report));
+    let leftovers: Vec<_> = std::fs::read_dir(std::env::temp_dir())
+        .unwrap()
+        .flatten()
+        .filter(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            name.contains(&format!("xpdcs-hostile-{}-shared", std::process::id()))
+                && name.ends_with(".partial")
+        })
+        .collect();
+    assert!(leftovers.is_empty(), "temporary logs left: {leftovers:?}");
+    for f in [config, log] {
+        std::fs::remove_file(f).ok();
+    }
+}
+
+fn report_fails(path: &Path, needle: &str) {
+    let started = Instant::now();
+    let out = xpdcs(&["report", path.to_str().unwrap()]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{}: {err}", path.display());
+    assert!(
+        err.contains(needle) && !err.contains("panicked"),
+        "{}: '{needle}' not in {err}",
+        path.display()
+    );
+    assert!(
+        started.elapsed() < Duration::from_secs(10),
+        "{}: slow",
+        path.display()
+    );
+}
+
+/// Damaged logs: a changed byte inside a chunk, a record length of 2^64 - 1, a wrong CRC,
+/// a crafted rate; and inputs that are not files at all.
+#[test]
+fn damaged_and_crafted_logs_are_named_errors() {
+    let log = temp("good.mcap");
+    let run = xpdcs(&[
+        "run",
+        "topologies/star.toml",
+        "--duration",
+        "1",
+        "--out",
+        log.to_str().unwrap(),
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let bytes = std::fs::read(&log).unwrap();
+    // The first chunk record (opcode 0x06) after the magic and the header.
+    let mut at = 8;
+    let chunk = loop {
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        if bytes[at] == 0x06 {
+            break at;
+        }
+        at += 9 + len;
+    };
+    let write = |name: &str, data: &[u8]| {
+        let p = temp(name);
+        std::fs::write(&p, data).unwrap();
+        p
+    };
+    // A byte of compressed records, changed.
+    let mut flipped = bytes.clone();
+    flipped[chunk + 200] ^= 0x40;
+    report_fails(
+        &write("flipped.mcap", &flipped),
+        &format!("corrupted at byte {chunk}"),
+    );
+    // The header's record length set to 2^64 - 1.
+    let mut huge = bytes.clone();
+    huge[9..17].copy_from_slice(&u64::MAX.to_le_bytes());
+    report_fails(
+        &write("huge.mcap", &huge),
+        "truncated after 0 messages (at byte 8)",
+    );
+    // The chunk's CRC (after two times and the size: 9 + 24 bytes in), changed.
+    let mut crc = bytes.clone();
+    crc[chunk + 9 + 24] ^= 1;
+    report_fails(&write("crc.mcap", &crc), "a chunk's CRC does not match");
+    // Half a file.
+    report_fails(
+        &write("half.mcap", &bytes[..bytes.len() / 2]),
+        "truncated after",
+    );
+    // Not regular files: a directory, a device that never ends.
+    report_fails(Path::new("/dev/zero"), "not a regular file");
+    report_fails(Path::new("/tmp"), "not a regular file");
+    // A FIFO would block a reader forever.
+    let fifo = temp("fifo.mcap");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    report_fails(&fifo, "not a regular file");
+    for rate in ["0", "NaN", "-800"] {
+        report_fails(
+            &write("crafted.mcap", &crafted(rate)),
+            "metadata rate_hz is not a rate a run can have",
+        );
+    }
+    for name in ["good", "flipped", "huge", "crc", "half", "fifo", "crafted"] {
+        std::fs::remove_file(temp(&format!("{name}.mcap"))).ok();
+    }
+}
+
+/// A well-formed MCAP file that claims to be a run log with this rate.
+fn crafted(rate_hz: &str) -> Vec<u8> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    {
+        let mut w = mcap::Writer::new(&mut out).unwrap();
+        let metadata = [
+            ("rate_hz", rate_hz),
+            ("joints", "shoulder,elbow"),
+            ("topology", "star"),
+            ("robot", "gmf_a500"),
+            ("law", "pd"),
+            ("isolation", "inline"),
+            ("pacing", "fast"),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+        w.write_metadata(&mcap::records::Metadata {
+            name: "xpdcs.run".into(),
+            metadata,
+        })
+        .unwrap();
+        let schema = w.add_schema("e", "jsonschema", b"{}").unwrap();
+        let channel = w
+            .add_channel(schema, "/tracking_error", "json", &Default::default())
+            .unwrap();
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: 0,
+            log_time: 0,
+            publish_time: 0,
+        };
+        w.write_to_known_channel(&header, br#"{"shoulder": 0.1, "elbow": 0.2}"#)
+            .unwrap();
+        w.finish().unwrap();
+    }
+    out.into_inner()
+}

@@ -162,6 +162,41 @@ fn every_shipped_topology_is_identical_inline_in_threads_and_in_processes() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// The largest network a topology file may describe runs, identically, in every mode: the
+/// limit is checked up front because iceoryx2's services are sized for it.
+#[test]
+fn the_largest_allowed_network_runs_in_every_mode() {
+    let n = xpdcs_topology::MAX_NODES;
+    let mut text = String::from(
+        "name = \"largest\"\njoints = 2\n[[node]]\nname = \"ctrl\"\nrole = \"controller\"\n\
+         [[node]]\nname = \"act0\"\nrole = \"actuator\"\njoint = 0\n\
+         [[node]]\nname = \"act1\"\nrole = \"actuator\"\njoint = 1\n\
+         [[link]]\na = \"ctrl:0\"\nb = \"act0:0\"\n[[link]]\na = \"ctrl:1\"\nb = \"act1:0\"\n",
+    );
+    // Routers hang from the controller's two free ports, three below each router.
+    let mut free: std::collections::VecDeque<(String, usize)> =
+        [("ctrl".to_string(), 2), ("ctrl".to_string(), 3)].into();
+    for r in 0..n - 3 {
+        let (parent, port) = free.pop_front().unwrap();
+        text.push_str(&format!(
+            "[[node]]\nname = \"r{r}\"\nrole = \"router\"\n[[link]]\na = \"{parent}:{port}\"\nb = \"r{r}:0\"\n"
+        ));
+        free.extend((1..4).map(|p| (format!("r{r}"), p)));
+    }
+    let path = std::env::temp_dir().join(format!("xpdcs-largest-{}.toml", std::process::id()));
+    std::fs::write(&path, text).unwrap();
+    let file = path.to_str().unwrap();
+    let inline = emulated(file, "inline", "0.05");
+    for mode in ["thread", "process"] {
+        assert_eq!(
+            emulated(file, mode, "0.05"),
+            inline,
+            "{mode} differs from inline"
+        );
+    }
+    std::fs::remove_file(&path).ok();
+}
+
 /// The pids of `parent`'s direct children (Linux).
 fn children(parent: u32) -> Vec<u32> {
     std::fs::read_to_string(format!("/proc/{parent}/task/{parent}/children"))

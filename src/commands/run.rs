@@ -269,11 +269,6 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         super::progress::with_bar(bar, || xpdcs_runtime::run(bound, &experiment, options))
     }
     .map_err(run_error)?;
-    if let Some(field) = outcome.summary.non_finite() {
-        return Err(CliError::Run(format!(
-            "the run's summary has a value that is not finite ({field}); no result is printed"
-        )));
-    }
     if args.json {
         println!(
             "{}",

@@ -120,6 +120,15 @@ pub fn run(
         deadlock: finished.ending.deadlock,
         wall_s: started.elapsed().as_secs_f64(),
     });
+    // A result that is not finite is a failure, for every caller (run, sweep, benches).
+    if let Some(field) = summary.non_finite() {
+        return Err(RunError::new(
+            ErrorKind::Diverged,
+            format!(
+                "the run's summary has a value that is not finite ({field}); no result is printed"
+            ),
+        ));
+    }
     if let (Some(path), Some(logger)) = (&options.log, logger) {
         summary.log_messages = Some(crate::log::end(logger, &summary)?);
         summary.log_file = Some(path.display().to_string());

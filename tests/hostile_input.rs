@@ -8,7 +8,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use common::{read_log, stderr, xpdcs};
+use common::{read_log, star_log, stderr, xpdcs};
 
 fn temp(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("xpdcs-hostile-{}-{name}", std::process::id()))
@@ -342,16 +342,7 @@ fn report_fails(path: &Path, needle: &str) {
 #[test]
 fn damaged_and_crafted_logs_are_named_errors() {
     let log = temp("good.mcap");
-    let run = xpdcs(&[
-        "run",
-        "topologies/star.toml",
-        "--duration",
-        "1",
-        "--out",
-        log.to_str().unwrap(),
-    ]);
-    assert!(run.status.success(), "{}", stderr(&run));
-    let bytes = std::fs::read(&log).unwrap();
+    let bytes = star_log(&log, "1");
     // The first chunk record (opcode 0x06) after the magic and the header.
     let mut at = 8;
     let chunk = loop {

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{stderr, xpdcs};
+use common::{star_log, stderr, xpdcs};
 
 fn temp(name: &str) -> std::path::PathBuf {
     std::env::temp_dir().join(format!("xpdcs-report-{}-{name}", std::process::id()))
@@ -46,16 +46,7 @@ fn what_is_not_a_finished_run_log_exits_2() {
     let text = temp("text.mcap");
     std::fs::write(&text, "just text").unwrap();
     let full = temp("full.mcap");
-    let run = xpdcs(&[
-        "run",
-        "topologies/star.toml",
-        "--duration",
-        "1",
-        "--out",
-        full.to_str().unwrap(),
-    ]);
-    assert!(run.status.success(), "{}", stderr(&run));
-    let bytes = std::fs::read(&full).unwrap();
+    let bytes = star_log(&full, "1");
     let truncated = temp("truncated.mcap");
     std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
     // A valid MCAP file that is not an xpdcs log.

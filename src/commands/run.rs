@@ -187,7 +187,8 @@ pub fn check_duration(d: f64) -> Result<(), CliError> {
         Ok(())
     } else {
         Err(CliError::Input(format!(
-            "--duration {d}: {} of simulated time",
+            "--duration {}: {} of simulated time",
+            xpdcs_toml::readable(d),
             bound.describe()
         )))
     }

@@ -40,27 +40,27 @@ pub struct SweepArgs {
     pub logs: bool,
 }
 
+/// The most cells run at once: each is a thread holding a whole run.
+const MAX_JOBS: usize = 256;
+
 pub fn run(args: &SweepArgs) -> Result<(), CliError> {
     // From here a signal stops the sweep between cells instead of killing it mid-write.
     xpdcs_runtime::catch_termination();
     let omega = xpdcs_control::config::OMEGA;
     if let Some(w) = args.omega.iter().flatten().find(|w| !omega.admits(**w)) {
         return Err(CliError::Input(format!(
-            "--omega {w}: {} (the paper uses 2,4,6,8)",
+            "--omega {}: {} (the paper uses 2,4,6,8)",
+            xpdcs_toml::readable(*w),
             omega.describe()
         )));
     }
-    let duration = xpdcs_runtime::config::DURATION_S;
-    if let Some(d) = args.duration.filter(|d| !duration.admits(*d)) {
-        return Err(CliError::Input(format!(
-            "--duration {d}: {} of simulated time",
-            duration.describe()
-        )));
+    if let Some(d) = args.duration {
+        super::run::check_duration(d)?;
     }
-    if args.jobs == Some(0) {
-        return Err(CliError::Input(
-            "--jobs 0: give at least 1 (default: the machine's cores)".into(),
-        ));
+    if let Some(j) = args.jobs.filter(|j| !(1..=MAX_JOBS).contains(j)) {
+        return Err(CliError::Input(format!(
+            "--jobs {j}: allowed 1 to {MAX_JOBS} (default: the machine's cores; each job holds a run in memory)"
+        )));
     }
     let overrides = Overrides {
         laws: args

@@ -15,6 +15,20 @@ pub fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
+/// The bytes of the log of a successful run on the star for `seconds`, written to `log`.
+pub fn star_log(log: &std::path::Path, seconds: &str) -> Vec<u8> {
+    let run = xpdcs(&[
+        "run",
+        "topologies/star.toml",
+        "--duration",
+        seconds,
+        "--out",
+        log.to_str().unwrap(),
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    std::fs::read(log).expect("the log exists")
+}
+
 /// Read an MCAP file back: message count per topic, after checking that the file is
 /// finished (has its summary), every channel has a jsonschema and every message is JSON.
 pub fn read_log(path: &std::path::Path) -> std::collections::BTreeMap<String, u64> {

@@ -2,9 +2,10 @@
 
 mod common;
 
-use common::{Rng, assert_close, load};
+use common::{assert_close, load};
 use xpdcs_dynamics::nalgebra::{DMatrix, DVector};
 use xpdcs_dynamics::{Gravity, PARAMETERS_PER_BODY, Robot};
+use xpdcs_testkit::Rng;
 
 const ROBOTS: [&str; 3] = ["gmf_a500.urdf", "planar3.urdf", "puma560.urdf"];
 

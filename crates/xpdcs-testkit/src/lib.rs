@@ -1,4 +1,5 @@
-//! Test support for the xpdcs crates.
+//! Test support for the xpdcs crates: a seeded generator ([`Rng`]) and an allocation
+//! counter.
 //!
 //! [`CountingAllocator`] proves that a code path does not allocate:
 //!
@@ -11,6 +12,10 @@
 //! assert_eq!(xpdcs_testkit::allocations() - before, 0);
 //! ```
 #![allow(unsafe_code)] // a global allocator is unsafe by definition
+
+mod rng;
+
+pub use rng::Rng;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;

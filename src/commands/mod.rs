@@ -47,6 +47,9 @@ impl From<xpdcs_dynamics::UrdfError> for CliError {
 /// (which the finished output would replace).
 pub fn check_output(flag: &str, out: &Path, inputs: &[&Path]) -> Result<(), CliError> {
     let bad = |what: String| CliError::Input(format!("{flag} {}: {what}", out.display()));
+    if out.as_os_str().is_empty() || out.file_name().is_none() {
+        return Err(bad("names no file; give a path such as run.mcap".into()));
+    }
     if let Ok(meta) = std::fs::metadata(out)
         && !meta.is_file()
     {

@@ -56,23 +56,23 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
     let get = |k: &str| {
         meta.get(k)
             .cloned()
-            .ok_or_else(|| fail(format!("metadata lacks '{k}': is this an xpdcs run log?")))
+            .ok_or_else(|| format!("metadata lacks '{k}': is this an xpdcs run log?"))
     };
     let rate_hz: f64 = get("rate_hz")?
         .parse()
         .ok()
         .filter(|r| xpdcs_topology::RATE_HZ.admits(*r))
         .ok_or_else(|| {
-            fail(format!(
+            format!(
                 "metadata rate_hz is not a rate a run can have ({})",
                 xpdcs_topology::RATE_HZ.describe()
-            ))
+            )
         })?;
     let names: Vec<String> = get("joints")?.split(',').map(str::to_string).collect();
     if names.len() > xpdcs_topology::MAX_JOINTS || names.iter().any(String::is_empty) {
-        return Err(fail(
-            "metadata joints is not a list of joint names: is this an xpdcs run log?",
-        ));
+        return Err(
+            "metadata joints is not a list of joint names: is this an xpdcs run log?".to_string(),
+        );
     }
     let mut norms = ErrorNorms::new(names.len());
     let mut error = vec![0.0; names.len()];
@@ -83,10 +83,9 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
     let mut nodes: Vec<NodeSummary> = Vec::new();
     let mut end: Option<RunEnd> = None;
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
-    let stream =
-        mcap::MessageStream::new(bytes).map_err(|e| fail(format!("unreadable MCAP: {e}")))?;
+    let stream = mcap::MessageStream::new(bytes).map_err(|e| format!("unreadable MCAP: {e}"))?;
     for message in stream {
-        let message = message.map_err(|e| fail(format!("damaged or truncated MCAP ({e})")))?;
+        let message = message.map_err(|e| format!("damaged or truncated MCAP ({e})"))?;
         let topic = message.channel.topic.as_str();
         *counts.entry(topic.to_string()).or_insert(0) += 1;
         let wanted = [
@@ -100,11 +99,11 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
         if !wanted.contains(&topic) {
             continue;
         }
-        let v: Value = serde_json::from_slice(&message.data)
-            .map_err(|e| fail(format!("{topic}: not JSON: {e}")))?;
+        let v: Value =
+            serde_json::from_slice(&message.data).map_err(|e| format!("{topic}: not JSON: {e}"))?;
         let number = |v: &Value, k: &str| {
             v[k].as_f64()
-                .ok_or_else(|| fail(format!("{topic}: field '{k}' missing")))
+                .ok_or_else(|| format!("{topic}: field '{k}' missing"))
         };
         match topic {
             t if t == schema::TRACKING_ERROR.0 => {
@@ -127,13 +126,11 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
         }
     }
     if cycles == 0 {
-        return Err(fail(
-            "no /tracking_error messages: is this an xpdcs run log?",
-        ));
+        return Err("no /tracking_error messages: is this an xpdcs run log?".to_string());
     }
-    let end = end.ok_or_else(|| fail("no /run/end record: the run did not complete (its cycles are still readable with any MCAP viewer)"))?;
+    let end = end.ok_or_else(|| "no /run/end record: the run did not complete (its cycles are still readable with any MCAP viewer)".to_string())?;
     if end.apply_s.len() != names.len() {
-        return Err(fail("/run/end: one delay per joint expected"));
+        return Err("/run/end: one delay per joint expected".to_string());
     }
     let pacing = get("pacing")?;
     jitter.sort_unstable();
@@ -187,24 +184,20 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
 
 /// An end-of-run record as the summary type it was written from.
 fn record<T: serde::de::DeserializeOwned>(topic: &str, v: Value) -> Result<T, String> {
-    serde_json::from_value(v).map_err(|e| fail(format!("{topic}: {e}")))
+    serde_json::from_value(v).map_err(|e| format!("{topic}: {e}"))
 }
 
 /// The run's metadata record.
 fn metadata(bytes: &[u8]) -> Result<BTreeMap<String, String>, String> {
     let summary = mcap::Summary::read(bytes)
-        .map_err(|e| fail(format!("the file was not finished or is damaged ({e}): a run killed before it could close its log leaves its complete chunks readable by a streaming MCAP reader")))?
-        .ok_or_else(|| fail("the file was not finished (no summary section): the run was killed before it could close its log; its complete chunks are still readable by a streaming MCAP reader"))?;
+        .map_err(|e| format!("the file was not finished or is damaged ({e}): a run killed before it could close its log leaves its complete chunks readable by a streaming MCAP reader"))?
+        .ok_or_else(|| "the file was not finished (no summary section): the run was killed before it could close its log; its complete chunks are still readable by a streaming MCAP reader".to_string())?;
     for index in &summary.metadata_indexes {
         if index.name == "xpdcs.run" {
             let record =
-                mcap::read::metadata(bytes, index).map_err(|e| fail(format!("metadata: {e}")))?;
+                mcap::read::metadata(bytes, index).map_err(|e| format!("metadata: {e}"))?;
             return Ok(record.metadata);
         }
     }
-    Err(fail("no xpdcs.run metadata: is this an xpdcs run log?"))
-}
-
-fn fail(what: impl std::fmt::Display) -> String {
-    what.to_string()
+    Err("no xpdcs.run metadata: is this an xpdcs run log?".to_string())
 }

@@ -245,8 +245,11 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             .transpose()?,
         progress: Some(Progress::default()),
     };
+    // The run's own start-up checks, first: a refused run prints only its error.
+    let duration = args.duration.unwrap_or(experiment.duration_s);
+    xpdcs_runtime::plan(bound.clone(), &experiment, duration, args.out.is_some())
+        .map_err(run_error)?;
     if !args.json {
-        let duration = args.duration.unwrap_or(experiment.duration_s);
         eprintln!(
             "running {} on {} for {duration} s ({} cycles, {} isolation, {} pacing)...",
             experiment.controller.kind().as_str(),

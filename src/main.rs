@@ -30,7 +30,9 @@ enum Command {
     /// store-and-forward routing, the protocol's channels, the processors' costs at two
     /// priority levels and the control law's operation count, assuming the cycle before left
     /// the network idle. It says whether the cycle fits in the period (then `run` repeats it
-    /// exactly) or deadlocks. Exits 2 on an invalid file.
+    /// exactly) or deadlocks. With --config it also validates an experiment on the topology
+    /// exactly as `run` does at its start, and refuses what `run` refuses with the same
+    /// message. Exits 2 on an invalid file.
     Check(commands::check::CheckArgs),
     /// Emulate an experiment on a topology: every transputer an actor over iceoryx2.
     ///
@@ -45,8 +47,9 @@ enum Command {
     /// Recompute a run's summary from its MCAP log alone (`xpdcs run --out`).
     ///
     /// Tracking norms come from the logged errors, late commands and overruns from the
-    /// schedule, latency from the end-of-run records. Exits 2 on a file that is not an
-    /// xpdcs run log, truncated, or unfinished.
+    /// schedule, latency from the end-of-run records. The file's structure is checked before
+    /// it is read. Exits 2 on a file that is not an xpdcs run log, or is damaged ("corrupted
+    /// at byte N"), truncated or unfinished.
     Report(commands::report::ReportArgs),
     /// Run a grid of experiments in parallel and write up the paper's figures 4-6.
     ///
@@ -54,7 +57,9 @@ enum Command {
     /// topologies and variants (any keys of the file, e.g. drives, gains, payloads). Each
     /// cell runs inline on its own core and deterministically. Writes results.csv,
     /// results.md and SVG figures (fig4: link 0's error against time per law; fig5/fig6:
-    /// each law's L2 norm of link 0 / link 1 against omega) into --out.
+    /// each law's L2 norm of link 0 / link 1 against omega) into --out. Every cell is checked
+    /// before any runs; a cell that fails is a row with its message; SIGINT or SIGTERM stops
+    /// the sweep and writes the finished cells.
     Sweep(commands::sweep::SweepArgs),
     /// One transputer of a process-isolated run; `xpdcs run --isolation process` starts these.
     #[command(hide = true)]

@@ -369,7 +369,7 @@ fn damaged_and_crafted_logs_are_named_errors() {
     huge[9..17].copy_from_slice(&u64::MAX.to_le_bytes());
     report_fails(
         &write("huge.mcap", &huge),
-        "truncated after 0 messages (at byte 8)",
+        "corrupted at byte 8 (after 0 messages): a record (opcode 0x01) claims 18446744073709551615 bytes",
     );
     // The chunk's CRC (after two times and the size: 9 + 24 bytes in), changed.
     let mut crc = bytes.clone();

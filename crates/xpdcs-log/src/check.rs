@@ -11,8 +11,9 @@
 use std::fmt;
 use std::io::Read as _;
 
-/// The largest decompressed chunk accepted. xpdcs writes chunks of under 1 MiB; other
-/// writers' defaults are a few MiB.
+/// The largest decompressed chunk, and the largest record, accepted. xpdcs writes chunks of
+/// under 1 MiB and attachments of at most a URDF's 32 MiB; other writers' chunk defaults
+/// are a few MiB.
 pub const MAX_CHUNK_BYTES: u64 = 256 << 20;
 
 const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
@@ -119,6 +120,16 @@ fn records(
         let len = u64::from_le_bytes(head[1..9].try_into().expect("8 bytes"));
         let start = at + 9;
         let left = (data.len() - start) as u64;
+        if len > MAX_CHUNK_BYTES {
+            // No record of a log is this long: a damaged length, not a cut file.
+            return Err((
+                at,
+                false,
+                format!(
+                    "a record (opcode {opcode:#04x}) claims {len} bytes, more than any record of a log"
+                ),
+            ));
+        }
         if len > left {
             return Err((
                 at,

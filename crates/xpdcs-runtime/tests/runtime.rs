@@ -58,8 +58,28 @@ fn run(
     )
 }
 
+/// A topology file a test wrote, removed (with its directory, once empty) when dropped.
+struct TempTopology(PathBuf);
+
+impl std::ops::Deref for TempTopology {
+    type Target = std::path::Path;
+    fn deref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl Drop for TempTopology {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+        // Other tests may still hold files there; the last one out removes it.
+        if let Some(dir) = self.0.parent() {
+            let _ = std::fs::remove_dir(dir);
+        }
+    }
+}
+
 /// A shipped topology with some of its keys replaced, written to a file of its own.
-fn variant(from: &str, name: &str, replace: &[(&str, &str)]) -> PathBuf {
+fn variant(from: &str, name: &str, replace: &[(&str, &str)]) -> TempTopology {
     let dir = std::env::temp_dir().join(format!("xpdcs-runtime-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let mut text = std::fs::read_to_string(repo(&format!("topologies/{from}.toml"))).unwrap();
@@ -69,7 +89,7 @@ fn variant(from: &str, name: &str, replace: &[(&str, &str)]) -> PathBuf {
     }
     let path = dir.join(format!("{name}.toml"));
     std::fs::write(&path, text).unwrap();
-    path
+    TempTopology(path)
 }
 
 fn bits(v: &[f64]) -> Vec<u64> {

@@ -65,3 +65,31 @@ impl std::fmt::Display for RunError {
 }
 
 impl std::error::Error for RunError {}
+
+/// The message a panic was raised with (a `&str` or a `String` payload), for reporting a
+/// contained panic as an error.
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without a message".into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::panic_message;
+
+    #[test]
+    fn a_contained_panic_keeps_its_message() {
+        let of = |f: fn()| panic_message(std::panic::catch_unwind(f).unwrap_err().as_ref());
+        let hook = std::panic::take_hook();
+        std::panic::set_hook(Box::new(|_| {}));
+        let (literal, formatted) = (of(|| panic!("a literal")), of(|| panic!("{}", 42)));
+        let other = of(|| std::panic::panic_any(7u8));
+        std::panic::set_hook(hook);
+        assert_eq!(literal, "a literal");
+        assert_eq!(formatted, "42");
+        assert_eq!(other, "a panic without a message");
+    }
+}

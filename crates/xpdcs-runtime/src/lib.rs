@@ -32,7 +32,7 @@ mod transport;
 mod wire;
 
 pub use config::Experiment;
-pub use error::{ErrorKind, RunError};
+pub use error::{ErrorKind, RunError, panic_message};
 pub use options::{IsolationMode, Launcher, Pacing, Progress, RunOptions};
 pub use plan::Plan;
 pub use plant::PlantRecord;

@@ -42,13 +42,7 @@ fn contain_panics<T>(f: impl FnOnce() -> T) -> Result<T, String> {
     std::panic::set_hook(Box::new(|_| {}));
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
     std::panic::set_hook(hook);
-    result.map_err(|payload| {
-        payload
-            .downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| payload.downcast_ref::<String>().cloned())
-            .unwrap_or_else(|| "a panic".into())
-    })
+    result.map_err(|payload| crate::error::panic_message(payload.as_ref()))
 }
 
 fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {

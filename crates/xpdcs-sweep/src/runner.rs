@@ -137,12 +137,10 @@ fn isolated(cell: &Cell, log: Option<PathBuf>, progress: Progress) -> Result<Cel
         run_cell(cell, log, progress)
     }))
     .unwrap_or_else(|payload| {
-        let message = payload
-            .downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| payload.downcast_ref::<String>().cloned())
-            .unwrap_or_default();
-        Err(format!("the cell panicked: {message}"))
+        Err(format!(
+            "the cell panicked: {}",
+            xpdcs_runtime::panic_message(payload.as_ref())
+        ))
     })
 }
 

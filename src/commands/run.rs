@@ -247,7 +247,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     };
     // The run's own start-up checks, first: a refused run prints only its error.
     let duration = args.duration.unwrap_or(experiment.duration_s);
-    xpdcs_runtime::plan(bound.clone(), &experiment, duration, args.out.is_some())
+    let plan = xpdcs_runtime::plan(bound.clone(), &experiment, duration, args.out.is_some())
         .map_err(run_error)?;
     if !args.json {
         eprintln!(
@@ -268,9 +268,11 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     };
     // A bar on a terminal only: `--json` output and logs stay clean.
     let outcome = if args.json {
-        xpdcs_runtime::run(bound, &experiment, options)
+        xpdcs_runtime::run_planned(plan, &experiment, options)
     } else {
-        super::progress::with_bar(bar, || xpdcs_runtime::run(bound, &experiment, options))
+        super::progress::with_bar(bar, || {
+            xpdcs_runtime::run_planned(plan, &experiment, options)
+        })
     }
     .map_err(run_error)?;
     if args.json {

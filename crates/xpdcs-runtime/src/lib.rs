@@ -36,7 +36,7 @@ pub use error::{ErrorKind, RunError, panic_message};
 pub use options::{IsolationMode, Launcher, Pacing, Progress, RunOptions};
 pub use plan::Plan;
 pub use plant::PlantRecord;
-pub use run::{RunOutcome, plan, run, serve_node, workload};
+pub use run::{RunOutcome, plan, run, run_planned, serve_node, workload};
 pub use stats::quantile;
 pub use summary::{
     ChannelSummary, Deadlock, JointSummary, LinkSummary, NodeSummary, RunEnd, Summary, Wait,

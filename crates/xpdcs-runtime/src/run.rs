@@ -83,6 +83,22 @@ pub fn run(
 ) -> Result<RunOutcome, RunError> {
     let duration = options.duration_s.unwrap_or(experiment.duration_s);
     let plan = plan(topology, experiment, duration, options.log.is_some())?;
+    run_planned(plan, experiment, options)
+}
+
+/// Run `experiment` by a plan already made with [`plan`] (for the run's duration, and with
+/// logging exactly when `options.log` is set), for callers that check before they start.
+pub fn run_planned(
+    plan: Arc<Plan>,
+    experiment: &Experiment,
+    options: RunOptions,
+) -> Result<RunOutcome, RunError> {
+    if plan.logging != options.log.is_some() {
+        return Err(RunError::new(
+            ErrorKind::Log,
+            "the plan was made with logging set otherwise than the run's log",
+        ));
+    }
     let isolation = Isolation {
         wake: options.isolation != IsolationMode::Inline,
         ..Isolation::unique()

@@ -26,6 +26,7 @@ fn once(e: &Experiment, isolation: IsolationMode, seconds: f64) -> xpdcs_runtime
         duration_s: Some(seconds),
         log: None,
         launcher: None,
+        stall: xpdcs_runtime::DEFAULT_STALL,
         progress: None,
     };
     xpdcs_runtime::run(t.bind(&names).unwrap(), e, options)
@@ -82,6 +83,7 @@ fn runtime(c: &mut Criterion) {
             duration_s: Some(10.0),
             log,
             launcher: None,
+            stall: xpdcs_runtime::DEFAULT_STALL,
             progress: None,
         };
         xpdcs_runtime::run(t.clone().bind(&names).unwrap(), &e, options)

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{partial_log, read_log, wait_for_size, xpdcs};
+use common::{partial_log, read_log, stderr, wait_for_size, xpdcs};
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -206,9 +206,9 @@ fn children(parent: u32) -> Vec<u32> {
         .collect()
 }
 
-#[test]
-fn killing_a_transputer_ends_the_run_with_a_clear_error() {
-    let log = std::env::temp_dir().join(format!("xpdcs-killed-{}.mcap", std::process::id()));
+/// A realtime process-isolated run of the star for `seconds`, and its three transputer
+/// processes once they are running.
+fn process_run(seconds: &str, extra: &[&str]) -> (std::process::Child, Vec<u32>) {
     let run = Command::new(env!("CARGO_BIN_EXE_xpdcs"))
         .args([
             "run",
@@ -218,16 +218,14 @@ fn killing_a_transputer_ends_the_run_with_a_clear_error() {
             "--pacing",
             "realtime",
             "--duration",
-            "30",
-            "--out",
-            log.to_str().unwrap(),
+            seconds,
         ])
+        .args(extra)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Wait for the three transputers, let them run, then kill one.
     let by = Instant::now() + Duration::from_secs(10);
     let kids = loop {
         let kids = children(run.id());
@@ -241,28 +239,45 @@ fn killing_a_transputer_ends_the_run_with_a_clear_error() {
         3,
         "the launcher started one process per transputer"
     );
+    (run, kids)
+}
+
+/// The `--node` name of transputer process `pid`.
+fn node_name(pid: u32) -> String {
+    let cmdline = std::fs::read_to_string(format!("/proc/{pid}/cmdline"))
+        .unwrap()
+        .replace('\0', " ");
+    cmdline
+        .split("--node ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .unwrap()
+        .to_string()
+}
+
+fn signal(signal: &str, pid: u32) {
+    assert!(
+        Command::new("kill")
+            .args([signal, &pid.to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+}
+
+#[test]
+fn killing_a_transputer_ends_the_run_with_a_clear_error() {
+    let log = std::env::temp_dir().join(format!("xpdcs-killed-{}.mcap", std::process::id()));
+    let (run, kids) = process_run("30", &["--out", log.to_str().unwrap()]);
+    // Let them run, then kill one.
     wait_for_size(
         &partial_log(&log, run.id()),
         100_000,
         Duration::from_secs(20),
     );
     let victim = kids[1];
-    let cmdline = std::fs::read_to_string(format!("/proc/{victim}/cmdline"))
-        .unwrap()
-        .replace('\0', " ");
-    let name = cmdline
-        .split("--node ")
-        .nth(1)
-        .and_then(|s| s.split(' ').next())
-        .unwrap()
-        .to_string();
-    assert!(
-        Command::new("kill")
-            .args(["-9", &victim.to_string()])
-            .status()
-            .unwrap()
-            .success()
-    );
+    let name = node_name(victim);
+    signal("-9", victim);
     let started = Instant::now();
     let launcher = run.id();
     let out = run.wait_with_output().unwrap();
@@ -279,14 +294,10 @@ fn killing_a_transputer_ends_the_run_with_a_clear_error() {
     assert!(!err.contains("panicked"), "{err}");
     // Runs name their shared memory with a prefix that starts with the launcher's pid.
     let prefix = format!("x{launcher}_");
-    let left: Vec<String> = std::fs::read_dir("/dev/shm")
-        .unwrap()
-        .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
-        .filter(|n| n.starts_with(&prefix))
-        .collect();
     assert!(
-        left.is_empty(),
-        "the killed run left shared memory behind: {left:?}"
+        shared_memory(&prefix).is_empty(),
+        "the killed run left shared memory behind: {:?}",
+        shared_memory(&prefix)
     );
     // The log of the failed run is finished and holds the cycles run before the kill.
     let counts = read_log(&log);
@@ -295,5 +306,83 @@ fn killing_a_transputer_ends_the_run_with_a_clear_error() {
     assert!(
         (100..24000).contains(&cycles),
         "{cycles} cycles logged before the kill"
+    );
+}
+
+/// The files under /dev/shm whose names start with `prefix`.
+fn shared_memory(prefix: &str) -> Vec<String> {
+    std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+        .filter(|n| n.starts_with(prefix))
+        .collect()
+}
+
+#[test]
+fn a_stopped_transputer_is_named_within_seconds() {
+    let (run, kids) = process_run("30", &[]);
+    std::thread::sleep(Duration::from_millis(500));
+    let victim = kids[2];
+    let name = node_name(victim);
+    signal("-STOP", victim);
+    let started = Instant::now();
+    let out = run.wait_with_output().unwrap();
+    let noticed = started.elapsed();
+    // Whatever the assertions say, leave no stopped process behind (the launcher has
+    // killed it already, if all went well).
+    let _ = Command::new("kill")
+        .args(["-CONT", &victim.to_string()])
+        .stderr(Stdio::null())
+        .status();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        noticed < Duration::from_secs(5),
+        "named after {noticed:?}: {err}"
+    );
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!("transputer '{name}'")) && err.contains("stopped responding"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_transputers_die_with_a_killed_launcher() {
+    let (run, kids) = process_run("30", &[]);
+    std::thread::sleep(Duration::from_millis(500));
+    let launcher = run.id();
+    signal("-9", launcher);
+    let mut run = run;
+    run.wait().unwrap();
+    std::thread::sleep(Duration::from_secs(3));
+    let alive: Vec<u32> = kids
+        .iter()
+        .copied()
+        .filter(|k| std::path::Path::new(&format!("/proc/{k}")).exists())
+        .collect();
+    assert!(
+        alive.is_empty(),
+        "transputers alive 3 s after the launcher died: {alive:?}"
+    );
+    // The next run removes what the killed one left.
+    let prefix = format!("x{launcher}_");
+    let out = xpdcs(&["run", "topologies/star.toml", "--duration", "0.01"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(
+        shared_memory(&prefix).is_empty(),
+        "left after the next run: {:?}",
+        shared_memory(&prefix)
+    );
+    let root = std::env::temp_dir().join("xpdcs-iox");
+    let roots: Vec<_> = std::fs::read_dir(&root)
+        .map(|d| {
+            d.filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+                .filter(|n| n.starts_with(&prefix))
+                .collect()
+        })
+        .unwrap_or_default();
+    assert!(
+        roots.is_empty(),
+        "run roots left after the next run: {roots:?}"
     );
 }

@@ -58,7 +58,14 @@ pub struct RunArgs {
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Thread and process isolation: seconds a transputer may leave a grant unanswered
+    /// before the run ends naming it as stopped (0.1 to 3600).
+    #[arg(long, value_name = "SECONDS", default_value_t = xpdcs_runtime::DEFAULT_STALL.as_secs_f64())]
+    pub stall_timeout: f64,
 }
+
+/// The range of `--stall-timeout`, s.
+const STALL_TIMEOUT_S: std::ops::RangeInclusive<f64> = 0.1..=3600.0;
 
 const DEFAULT_CONFIG: &str = "configs/fig4.toml";
 
@@ -128,6 +135,7 @@ pub struct NodeArgs {
 }
 
 pub fn node(args: &NodeArgs) -> Result<(), CliError> {
+    xpdcs_runtime::lifeline::exit_with_launcher();
     let (experiment, bound) = load(
         &args.topology,
         &args.config,
@@ -215,6 +223,14 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     if let Some(d) = args.duration {
         check_duration(d)?;
     }
+    if !STALL_TIMEOUT_S.contains(&args.stall_timeout) {
+        return Err(CliError::Input(format!(
+            "--stall-timeout {}: allowed {} to {} s",
+            xpdcs_toml::readable(args.stall_timeout),
+            STALL_TIMEOUT_S.start(),
+            STALL_TIMEOUT_S.end()
+        )));
+    }
     let (experiment, bound) = load(
         &args.topology,
         &config,
@@ -244,6 +260,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             .then(|| launcher(args, &config))
             .transpose()?,
         progress: Some(Progress::default()),
+        stall: std::time::Duration::from_secs_f64(args.stall_timeout),
     };
     // The run's own start-up checks, first: a refused run prints only its error.
     let duration = args.duration.unwrap_or(experiment.duration_s);

@@ -17,6 +17,7 @@
 pub mod config;
 mod engine;
 mod error;
+pub mod lifeline;
 mod log;
 mod node;
 mod options;
@@ -33,7 +34,7 @@ mod wire;
 
 pub use config::Experiment;
 pub use error::{ErrorKind, RunError, panic_message};
-pub use options::{IsolationMode, Launcher, Pacing, Progress, RunOptions};
+pub use options::{DEFAULT_STALL, IsolationMode, Launcher, Pacing, Progress, RunOptions};
 pub use plan::Plan;
 pub use plant::PlantRecord;
 pub use run::{RunOutcome, plan, run, run_planned, serve_node, workload};

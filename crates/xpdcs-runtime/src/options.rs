@@ -62,7 +62,14 @@ pub struct RunOptions {
     pub launcher: Option<Launcher>,
     /// Cycles completed so far, stored every 64 cycles for a progress display.
     pub progress: Option<Progress>,
+    /// Thread and process isolation: a transputer that does not answer a grant within this
+    /// wall time has stopped responding, and the run ends naming it.
+    pub stall: std::time::Duration,
 }
+
+/// The default of [`RunOptions::stall`]: a round takes microseconds, so two seconds of
+/// silence is a stuck actor even on a loaded two-core host.
+pub const DEFAULT_STALL: std::time::Duration = std::time::Duration::from_secs(2);
 
 impl RunOptions {
     /// Inline, fast, the experiment's duration, no log.
@@ -74,6 +81,7 @@ impl RunOptions {
             log: None,
             launcher: None,
             progress: None,
+            stall: DEFAULT_STALL,
         }
     }
 }

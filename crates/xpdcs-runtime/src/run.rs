@@ -103,6 +103,9 @@ pub fn run_planned(
         wake: options.isolation != IsolationMode::Inline,
         ..Isolation::unique()
     };
+    if let Some(runs) = isolation.root.parent() {
+        crate::lifeline::remove_leftovers(runs);
+    }
     let logger = match &options.log {
         Some(path) => Some(crate::log::create(path, &plan, experiment, &options)?),
         None => None,
@@ -234,11 +237,6 @@ impl Actors<'_> {
     /// A thread per transputer; the plant and the engine on this one.
     fn threaded(&self) -> Result<Finished, RunError> {
         let mut plant = self.plant::<local::Service>()?;
-        let mut net = WireNetwork::<local::Service>::new(
-            self.isolation,
-            self.plan.clone(),
-            Box::new(|| Ok(())),
-        )?;
         let handles: Vec<_> = (0..self.plan.topology.topology.nodes.len())
             .map(|id| {
                 let (isolation, plan, experiment) = (
@@ -258,23 +256,46 @@ impl Actors<'_> {
                         )?;
                         serve(node, &plan, id)
                     })
+                    .map(|h| (id, Some(h)))
                     .map_err(|e| {
                         RunError::new(ErrorKind::Actor, format!("cannot start a thread: {e}"))
                     })
             })
             .collect::<Result<_, _>>()?;
+        let threads = std::cell::RefCell::new(handles);
+        // A thread that ends before the run does (a panic, an error) ends the run at once.
+        let plan = self.plan.clone();
+        let supervise = || -> Result<(), RunError> {
+            for (id, slot) in threads.borrow_mut().iter_mut() {
+                if slot.as_ref().is_some_and(|h| h.is_finished()) {
+                    let h = slot.take().expect("checked");
+                    return Err(joined(&plan, *id, h.join()).err().unwrap_or_else(|| {
+                        RunError::actor(format!(
+                            "transputer '{}' ended during the run",
+                            plan.node_name(*id)
+                        ))
+                    }));
+                }
+            }
+            Ok(())
+        };
+        let mut net = WireNetwork::<local::Service>::new(
+            self.isolation,
+            self.plan.clone(),
+            Box::new(supervise),
+            self.options.stall,
+        )?;
         let ran = net
             .handshake(|| plant.connected())
             .and_then(|()| self.engine(&mut plant, &mut net, Schedule::Conservative));
+        drop(net);
         // A failing thread's own error says more than the engine's view of it.
         let mut failure = None;
-        for h in handles {
-            match h.join() {
-                Ok(Ok(())) => {}
-                Ok(Err(e)) => failure = failure.or(Some(e)),
-                Err(_) => {
-                    failure = failure.or(Some(RunError::actor("a transputer thread panicked")))
-                }
+        for (id, slot) in threads.into_inner() {
+            if let Some(h) = slot
+                && let Err(e) = joined(self.plan, id, h.join())
+            {
+                failure = failure.or(Some(e));
             }
         }
         let ending = match (ran, failure) {
@@ -348,18 +369,33 @@ impl Actors<'_> {
                         child.id()
                     )));
                 }
+                if crate::lifeline::stopped(child.id()) {
+                    return Err(RunError::new(
+                        ErrorKind::Stalled,
+                        format!(
+                            "transputer '{}' (process {}) stopped responding: it is stopped (SIGSTOP or a debugger); the run ended",
+                            plan.node_name(*id),
+                            child.id()
+                        ),
+                    ));
+                }
             }
             Ok(())
         };
-        let mut net =
-            WireNetwork::<ipc::Service>::new(self.isolation, plan.clone(), Box::new(supervise))?;
+        let mut net = WireNetwork::<ipc::Service>::new(
+            self.isolation,
+            plan.clone(),
+            Box::new(supervise),
+            self.options.stall,
+        )?;
         for id in 0..plan.topology.topology.nodes.len() {
             let name = plan.node_name(id);
             let child = std::process::Command::new(&launcher.program)
                 .args(&launcher.args)
                 .args(["--node", name, "--prefix", &self.isolation.prefix, "--root"])
                 .arg(&self.isolation.root)
-                .stdin(std::process::Stdio::null())
+                // Its lifeline: the child exits when this end closes (crate::lifeline).
+                .stdin(std::process::Stdio::piped())
                 .spawn()
                 .map_err(|e| {
                     RunError::new(
@@ -371,6 +407,22 @@ impl Actors<'_> {
         }
         net.handshake(|| plant.connected())?;
         self.engine(plant, &mut net, Schedule::Conservative)
+    }
+}
+
+/// A transputer thread's end as a result: its own error, or its panic's message.
+fn joined(
+    plan: &Plan,
+    id: NodeId,
+    result: std::thread::Result<Result<(), RunError>>,
+) -> Result<(), RunError> {
+    match result {
+        Ok(r) => r,
+        Err(payload) => Err(RunError::actor(format!(
+            "transputer '{}' panicked: {}",
+            plan.node_name(id),
+            crate::error::panic_message(payload.as_ref())
+        ))),
     }
 }
 

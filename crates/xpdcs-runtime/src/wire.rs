@@ -14,8 +14,9 @@ use crate::packet::{Done, Final, Message};
 use crate::plan::{Lp, Plan, lp_of};
 use crate::transport::{Input, Isolation, Outlet, Ports, Qos};
 
-/// How long an actor may stay silent before the run is declared stuck.
-pub const STALL: Duration = Duration::from_secs(10);
+/// How long the actors may take to start and connect, and a transputer may wait for its
+/// next grant (the engine's own silence during a run is bounded by `RunOptions::stall`).
+pub const STARTUP: Duration = Duration::from_secs(10);
 
 /// How often a waiting actor looks again without a wake-up.
 pub const IDLE: Duration = Duration::from_millis(20);
@@ -59,8 +60,10 @@ pub(crate) struct WireNetwork<'a, S: Service> {
     reports: Vec<Input<S>>,
     /// Per node: a grant is out and its report not in.
     waiting: Vec<bool>,
-    /// Called whenever the engine waits: ends the run if a transputer died.
+    /// Called whenever the engine waits: ends the run if a transputer died or stopped.
     supervise: Box<dyn FnMut() -> Result<(), RunError> + 'a>,
+    /// A granted transputer silent this long has stopped responding.
+    stall: Duration,
 }
 
 impl<'a, S: Service> WireNetwork<'a, S> {
@@ -68,6 +71,7 @@ impl<'a, S: Service> WireNetwork<'a, S> {
         isolation: &Isolation,
         plan: std::sync::Arc<Plan>,
         supervise: Box<dyn FnMut() -> Result<(), RunError> + 'a>,
+        stall: Duration,
     ) -> Result<Self, RunError> {
         let ports = Ports::<S>::new(isolation, ENGINE)?;
         let nodes = plan.topology.topology.nodes.len();
@@ -88,6 +92,7 @@ impl<'a, S: Service> WireNetwork<'a, S> {
             grants,
             reports,
             supervise,
+            stall,
         })
     }
 
@@ -95,7 +100,7 @@ impl<'a, S: Service> WireNetwork<'a, S> {
     /// grants reach them.
     pub fn handshake(&mut self, ready_too: impl Fn() -> bool) -> Result<(), RunError> {
         let mut ready = vec![false; self.grants.len()];
-        let by = Instant::now() + STALL;
+        let by = Instant::now() + STARTUP;
         loop {
             for (id, input) in self.reports.iter().enumerate() {
                 let plan = &self.plan;
@@ -119,7 +124,7 @@ impl<'a, S: Service> WireNetwork<'a, S> {
                 return Err(RunError::new(
                     ErrorKind::Stalled,
                     format!(
-                        "transputers not ready after {STALL:?}: {}",
+                        "transputers not ready after {STARTUP:?}: {}",
                         missing.join(", ")
                     ),
                 ));
@@ -156,6 +161,9 @@ impl<'a, S: Service> WireNetwork<'a, S> {
                     }
                 }
                 Message::Failed => {
+                    // A neighbour fails when a stopped or dead transputer stops taking its
+                    // messages: name that one rather than the neighbour.
+                    (self.supervise)()?;
                     return Err(RunError::actor(format!(
                         "transputer '{name}' failed (its error is printed above)"
                     )));
@@ -206,7 +214,7 @@ impl<S: Service> Network for WireNetwork<'_, S> {
                     ));
                 }
                 (self.supervise)()?;
-                if since.elapsed() > STALL {
+                if since.elapsed() > self.stall {
                     let silent: Vec<&str> = (0..self.waiting.len())
                         .filter(|&i| self.waiting[i])
                         .map(|i| self.plan.node_name(i))
@@ -214,8 +222,9 @@ impl<S: Service> Network for WireNetwork<'_, S> {
                     return Err(RunError::new(
                         ErrorKind::Stalled,
                         format!(
-                            "no report for {STALL:?} from transputer {}",
-                            silent.join(", ")
+                            "transputer {} stopped responding: no report for {:.1} s after a grant (a stuck or stopped actor; raise --stall-timeout if the host is merely overloaded)",
+                            silent.join(", "),
+                            self.stall.as_secs_f64()
                         ),
                     ));
                 }
@@ -278,7 +287,7 @@ pub fn serve<S: Service>(mut node: Transputer<S>, plan: &Plan, id: NodeId) -> Re
     let report = node
         .ports()
         .outlet(&plan.report_service(id), ENGINE, Qos::Report)?;
-    let connect_by = Instant::now() + STALL;
+    let connect_by = Instant::now() + STARTUP;
     while !(node.connected() && report.connected()) {
         if Instant::now() > connect_by {
             return Err(RunError::new(
@@ -345,11 +354,11 @@ pub fn serve<S: Service>(mut node: Transputer<S>, plan: &Plan, id: NodeId) -> Re
             idle_since = Instant::now();
             patience = Patience::new();
             continue;
-        } else if idle_since.elapsed() > STALL {
+        } else if idle_since.elapsed() > STARTUP {
             return Err(RunError::new(
                 ErrorKind::Stalled,
                 format!(
-                    "{}: no grant from the engine for {STALL:?}",
+                    "{}: no grant from the engine for {STARTUP:?}",
                     plan.node_name(id)
                 ),
             ));

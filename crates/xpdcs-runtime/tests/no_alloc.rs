@@ -34,6 +34,7 @@ fn allocations_of_a_run(seconds: f64, law: LawName) -> (usize, usize) {
         duration_s: Some(seconds),
         log: None,
         launcher: None,
+        stall: xpdcs_runtime::DEFAULT_STALL,
         progress: None,
     };
     exclude_size(ICEORYX2_SAMPLE_RC);

@@ -61,6 +61,7 @@ fn run_cell(cell: &Cell, log: Option<PathBuf>, progress: Progress) -> Result<Cel
         duration_s: None,
         log,
         launcher: None,
+        stall: xpdcs_runtime::DEFAULT_STALL,
         progress: Some(progress),
     };
     let outcome = xpdcs_runtime::run(cell.bound.clone(), &cell.experiment, options)

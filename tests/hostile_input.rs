@@ -82,6 +82,31 @@ const BAD_CONFIGS: &[(&str, &str, &str)] = &[
         "NaN is out of range",
     ),
     (
+        "fault_crash_until.toml",
+        ":28:11: fault[0].until_s",
+        "a crashed transputer does not come back",
+    ),
+    (
+        "fault_delay_on_loss.toml",
+        ":28:11: fault[0].delay_s",
+        "delay_s does not apply to a link-loss fault",
+    ),
+    (
+        "fault_probability_1.5.toml",
+        ":27:15: fault[0].probability",
+        "1.5 is out of range: allowed 0 to 1",
+    ),
+    (
+        "fault_unknown_link.toml",
+        ":26:8: fault[0].link",
+        "no link direction 'act0->act1' in topologies/star.toml",
+    ),
+    (
+        "fault_until_before_from.toml",
+        ":28:11: fault[0].until_s",
+        "until_s = 1 is not after from_s = 2",
+    ),
+    (
         "gain_1e308.toml",
         ":7:25: controller.gains.shoulder.kp",
         "1e308 is out of range: allowed 1e-6 to 1e9",
@@ -135,6 +160,11 @@ const BAD_CONFIGS: &[(&str, &str, &str)] = &[
         "reference_omega_inf.toml",
         ":17:37: reference.joint.sines.omega",
         "inf is out of range",
+    ),
+    (
+        "safety_watchdog_negative.toml",
+        ":25:20: safety.watchdog_periods",
+        "-1 is out of range: allowed 0 to 100000 periods",
     ),
     (
         "sensor_counts_1e-300.toml",
@@ -215,7 +245,9 @@ fn a_diverging_run_fails_and_leaves_its_log() {
             "robots/gmf_a500.urdf",
             concat!(env!("CARGO_MANIFEST_DIR"), "/configs/robots/gmf_a500.urdf"),
         )
-        .replace("kp = 2500.0", "kp = 1e9");
+        .replace("kp = 2500.0", "kp = 1e9")
+        // With the URDF's limits the monitor would brake the arm to a safe stop first.
+        + "\n[safety]\nlimits = \"off\"\n";
     std::fs::write(&config, text).unwrap();
     let log = temp("unstable.mcap");
     let out = xpdcs(&[
@@ -230,10 +262,15 @@ fn a_diverging_run_fails_and_leaves_its_log() {
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(
-        err.contains("the arm diverged at t = ") && err.contains("joint 'shoulder'"),
+        err.contains("diverged at cycle ") && err.contains("shoulder |e| = "),
         "{err}"
     );
-    assert!(out.stdout.is_empty(), "nothing is printed as a result");
+    let printed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        printed["outcome"], "diverged",
+        "no summary, only the outcome"
+    );
+    assert!(printed.get("joints").is_none());
     let counts = read_log(&log);
     assert!(counts["/joint_states"] > 0, "{counts:?}");
     let report = xpdcs(&["report", log.to_str().unwrap()]);

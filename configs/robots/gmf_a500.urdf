@@ -26,7 +26,11 @@
     the tip: 10 kg, centre at (6*0.15 + 4*0.30)/10 = 0.21 m. Izz about it:
     6*0.30^2/12 = 0.045 + 6*0.06^2 = 0.022 + 4*0.09^2 = 0.032, about 0.10 kg m^2.
   - Effort limits are the paper's drive ratings at the link: 250 N m (shoulder) and
-    16 N m x 47 = 752 N m (elbow). The elbow motor's rotor inertia reflected through the
+    16 N m x 47 = 752 N m (elbow).
+  - Velocity limits are not in the paper. Its figure 4 moves the shoulder as 1.0 sin(pi t),
+    pi rad/s at the start, so the shoulder's limit must lie above that: 6 rad/s, about one
+    revolution per second, what large direct-drive motors of the time reached. The elbow's
+    4 rad/s is the Fanuc motor's 3000 rpm through the 47:1 gear (6.7 rad/s) with margin. The elbow motor's rotor inertia reflected through the
     gear (47^2 J_rotor) belongs to the drive model of the plant, not to this rigid-body file.
   With these values the two-link constants of DESIGN.md are
     a1 = I1 + I2 + m1 lc1^2 + m2 (l1^2 + lc2^2) = 4.079 kg m^2,
@@ -40,7 +44,7 @@
     <child link="upper_arm"/>
     <origin xyz="0 0 0.60" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.62" upper="2.62" effort="250" velocity="3.0"/>
+    <limit lower="-2.62" upper="2.62" effort="250" velocity="6.0"/>
   </joint>
 
   <link name="upper_arm">

@@ -290,8 +290,21 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         super::progress::with_bar(bar, || {
             xpdcs_runtime::run_planned(plan, &experiment, options)
         })
-    }
-    .map_err(run_error)?;
+    };
+    let outcome = match outcome {
+        Ok(o) => o,
+        Err(e) => {
+            if args.json && !e.is_input() {
+                // No summary: the outcome and why, so that a script still reads one object.
+                let failed = serde_json::json!({
+                    "outcome": xpdcs_runtime::Outcome::of_error(&e).as_str(),
+                    "message": e.to_string(),
+                });
+                println!("{failed:#}");
+            }
+            return Err(run_error(e));
+        }
+    };
     if args.json {
         println!(
             "{}",
@@ -300,7 +313,8 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     } else {
         print!("{}", outcome.summary.to_text());
     }
-    // A deadlock is the run's result, and a failure of the network: exit 1.
+    // A deadlock is the run's result, and a failure of the network: exit 1. A safe stop is
+    // the monitor doing its job: the run completed, and the summary says so.
     match &outcome.summary.deadlock {
         Some(d) => Err(CliError::Run(d.describe())),
         None => Ok(()),

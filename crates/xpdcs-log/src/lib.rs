@@ -188,6 +188,20 @@ impl Logger {
         self.send(Item::Summary(topic, value))
     }
 
+    /// Record a message of one of [`schema::EVENTS`] at its instant `t_ns` (virtual time).
+    pub fn event(
+        &self,
+        topic: &'static str,
+        t_ns: u64,
+        record: &impl serde::Serialize,
+    ) -> Result<(), LogError> {
+        if !schema::EVENTS.iter().any(|(t, _, _)| *t == topic) {
+            return Err(LogError(format!("{topic} is not an event topic")));
+        }
+        let value = serde_json::to_value(record).map_err(|e| LogError(format!("{topic}: {e}")))?;
+        self.send(Item::Event(topic, t_ns, value))
+    }
+
     /// Write the summary and footer; returns the message count of each channel.
     pub fn finish(mut self) -> Result<ChannelCounts, LogError> {
         self.close()

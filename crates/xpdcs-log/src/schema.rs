@@ -74,7 +74,7 @@ pub const NODES: Topic = (
 pub const RUN_END: Topic = (
     "/run/end",
     "xpdcs.RunEnd",
-    r#"{"type":"object","description":"what only the end of the run knows: wall time, the static model's slack and whether its cycle fits, the achieved control rate (commands applied per second and joint), samples the law never used and those a blocked sampler skipped, the fingerprint, the deadlock (null, or its time, cycle and wait-for cycle) and per joint the predicted, median and largest delay from sample to application, s","properties":{"wall_s":{"type":"number"},"realtime_factor":{"type":"number"},"slack_s":{"type":["number","null"]},"predicted_fits":{"type":"boolean"},"achieved_rate_hz":{"type":"number"},"unused_samples":{"type":"integer"},"skipped_samples":{"type":"integer"},"trajectory_fnv1a":{"type":"string"},"deadlock":{"type":["object","null"],"properties":{"time_s":{"type":"number"},"cycle":{"type":"integer"},"waits":{"type":"array","items":{"type":"object","properties":{"node":{"type":"string"},"process":{"type":"string"},"waits_for":{"type":"string"},"channel":{"type":"string"}},"required":["node","process","waits_for","channel"]}}},"required":["time_s","cycle","waits"]},"apply_s":{"type":"array","items":{"type":"array","items":{"type":"number"}}}},"required":["wall_s","realtime_factor","slack_s","predicted_fits","achieved_rate_hz","unused_samples","skipped_samples","trajectory_fnv1a","deadlock","apply_s"]}"#,
+    r#"{"type":"object","description":"what only the end of the run knows: wall time, the static model's slack and whether its cycle fits, the achieved control rate (commands applied per second and joint), samples the law never used and those a blocked sampler skipped, the fingerprint, the deadlock (null, or its time, cycle and wait-for cycle) per joint the predicted, median and largest delay from sample to application, s, and the commands saturated at the effort limit, the outcome (completed, safe-stop, deadlock), the faults (as on /faults) and the safety monitors' actions (as on /safety)","properties":{"saturated_commands":{"type":"array","items":{"type":"integer"}},"outcome":{"type":"string","enum":["completed","safe-stop","deadlock","diverged","interrupted","failed"]},"faults":{"type":"array","items":{"type":"object"}},"safety":{"type":"array","items":{"type":"object"}},"wall_s":{"type":"number"},"realtime_factor":{"type":"number"},"slack_s":{"type":["number","null"]},"predicted_fits":{"type":"boolean"},"achieved_rate_hz":{"type":"number"},"unused_samples":{"type":"integer"},"skipped_samples":{"type":"integer"},"trajectory_fnv1a":{"type":"string"},"deadlock":{"type":["object","null"],"properties":{"time_s":{"type":"number"},"cycle":{"type":"integer"},"waits":{"type":"array","items":{"type":"object","properties":{"node":{"type":"string"},"process":{"type":"string"},"waits_for":{"type":"string"},"channel":{"type":"string"}},"required":["node","process","waits_for","channel"]}}},"required":["time_s","cycle","waits"]},"apply_s":{"type":"array","items":{"type":"array","items":{"type":"number"}}}},"required":["wall_s","realtime_factor","slack_s","predicted_fits","achieved_rate_hz","unused_samples","skipped_samples","trajectory_fnv1a","deadlock","apply_s","saturated_commands","outcome","faults","safety"]}"#,
 );
 
 pub const ROBOT_DESCRIPTION: Topic = (
@@ -82,6 +82,21 @@ pub const ROBOT_DESCRIPTION: Topic = (
     "std_msgs/String",
     r#"{"type":"object","properties":{"data":{"type":"string"}},"required":["data"]}"#,
 );
+
+pub const FAULTS: Topic = (
+    "/faults",
+    "xpdcs.Fault",
+    r#"{"type":"object","description":"one fault of the experiment's schedule, at its start and at its end (log time = that instant; a fault to the end of the run ends with the run): its kind, what it strikes (a link direction, a node or a joint), its window, s (until_s null: to the end), and at the end the messages, samples or events it struck","properties":{"event":{"type":"string","enum":["start","end"]},"kind":{"type":"string"},"target":{"type":"string"},"from_s":{"type":"number"},"until_s":{"type":["number","null"]},"affected":{"type":"integer"}},"required":["event","kind","target","from_s","until_s","affected"]}"#,
+);
+
+pub const SAFETY: Topic = (
+    "/safety",
+    "xpdcs.SafetyAction",
+    r#"{"type":"object","description":"one action of an actuator's safety monitor (log time = its instant): the node and joint, the event (watchdog, command-resumed, position-limit, velocity-limit, invalid-command), the action (hold, zero, brake, safe-stop, resume), and the value that tripped it (rad, rad/s; for the watchdog and a resumption the age of the last command, s)","properties":{"time_s":{"type":"number"},"node":{"type":"string"},"joint":{"type":"string"},"event":{"type":"string"},"action":{"type":"string"},"value":{"type":"number"}},"required":["time_s","node","joint","event","action","value"]}"#,
+);
+
+/// Topics written at the end of a run from its summary, each message at its own instant.
+pub const EVENTS: [Topic; 2] = [FAULTS, SAFETY];
 
 /// The topics written once at the end of a run, from the run's summary.
 pub const END_OF_RUN: [Topic; 4] = [LATENCY, LINKS, NODES, RUN_END];

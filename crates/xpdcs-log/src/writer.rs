@@ -20,6 +20,8 @@ pub(crate) enum Item {
     Estimates(EstimatesRecord),
     /// An end-of-run record, already serialized.
     Summary(&'static str, Value),
+    /// A message of one of [`schema::EVENTS`] at its own instant, ns.
+    Event(&'static str, u64, Value),
 }
 
 /// Where used records go back to, to be filled again.
@@ -106,6 +108,7 @@ impl Writer {
             schema::MESSAGES,
         ];
         topics.extend(schema::END_OF_RUN);
+        topics.extend(schema::EVENTS);
         if header.estimates.is_some() {
             topics.push(schema::PARAMS);
         }
@@ -372,6 +375,7 @@ impl Writer {
                 let t = self.last_ns;
                 self.write(topic, t, v)
             }
+            Item::Event(topic, t_ns, v) => self.write(topic, *t_ns, v),
         }
     }
 
@@ -385,7 +389,7 @@ impl Writer {
             Item::Estimates(r) => {
                 let _ = self.returns.estimates.try_send(r);
             }
-            Item::Message(_) | Item::Summary(..) => {}
+            Item::Message(_) | Item::Summary(..) | Item::Event(..) => {}
         }
     }
 

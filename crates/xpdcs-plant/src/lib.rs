@@ -115,6 +115,8 @@ pub struct Plant {
     drives: Vec<Drive>,
     sensors: Vec<Sensor>,
     commanded: Vec<f64>,
+    /// Per joint, while its drive brakes dynamically: (damping, torque limit).
+    braking: Vec<Option<(f64, f64)>>,
     link_torque: Vec<f64>,
     pending: Vec<Pending>,
     q: Vec<f64>,
@@ -170,6 +172,7 @@ impl Plant {
                 .collect(),
             sensors: settings.sensors.iter().map(|p| Sensor::new(*p)).collect(),
             commanded: vec![0.0; n],
+            braking: vec![None; n],
             link_torque: vec![0.0; n],
             pending: Vec::with_capacity(8 * n),
             q: vec![0.0; n],
@@ -214,9 +217,25 @@ impl Plant {
         self.steps
     }
 
-    /// Command `torque` on `joint` from now on.
+    /// Command `torque` on `joint` from now on (ending any braking).
     pub fn command(&mut self, joint: usize, torque: f64) {
+        self.braking[joint] = None;
         self.commanded[joint] = torque;
+    }
+
+    /// Brake `joint` dynamically from now on: its motor commands -damping x qd, within
+    /// +/- `limit`, at every integration step, until the next command. The damping is
+    /// capped at 0.5 M_jj / h (the joint's inertia now, the longest step), so that the
+    /// explicit torque can never overshoot rest and chatter. (Braking is rare: the mass
+    /// matrix it needs is computed here, with a workspace of its own.)
+    pub fn brake(&mut self, joint: usize, damping: f64, limit: f64) {
+        let n = self.dof();
+        let mut ws = self.robot.workspace();
+        let mut m = xpdcs_dynamics::nalgebra::DMatrix::zeros(n, n);
+        self.robot.mass_matrix(&mut ws, &self.q, &mut m);
+        let h = self.max_step_ns * 1e-9;
+        let stable = 0.5 * m[(joint, joint)] / h;
+        self.braking[joint] = Some((damping.min(stable), limit));
     }
 
     /// Command `torque` on `joint` from the instant `at` on (now, if `at` has passed).
@@ -249,6 +268,7 @@ impl Plant {
     fn due(&mut self) {
         let due = self.pending.partition_point(|p| p.at <= self.now);
         for p in self.pending.drain(..due) {
+            self.braking[p.joint] = None;
             self.commanded[p.joint] = p.torque;
         }
         for j in 0..self.latches.len() {
@@ -295,6 +315,9 @@ impl Plant {
                 self.payload = None;
             }
             for (j, drive) in self.drives.iter_mut().enumerate() {
+                if let Some((damping, limit)) = self.braking[j] {
+                    self.commanded[j] = (-damping * self.qd[j]).clamp(-limit, limit);
+                }
                 self.link_torque[j] = drive.step(self.commanded[j], self.q[j], self.qd[j], h);
             }
             self.arm.step(&self.link_torque, h);

@@ -12,6 +12,8 @@
 //! drives.elbow = "fanuc-47"           # a preset (ideal, fanuc-47, nsk-direct) or a table
 //! sensors.elbow = { counts_per_rev = 376000.0, velocity_cutoff_hz = 200.0 }
 //! payload = { mass_kg = 2.0, attach_s = 5.0 }
+//! [safety]                            # see crate::safety
+//! [[fault]]                           # see crate::faults
 //! ```
 
 use std::collections::BTreeMap;
@@ -226,6 +228,12 @@ pub struct ExperimentConfig {
     pub reference: ReferenceConfig,
     #[serde(default)]
     pub plant: PlantConfig,
+    /// The actuators' safety monitor and the controller's policy for a missing state.
+    #[serde(default)]
+    pub safety: crate::safety::SafetyTable,
+    /// The fault schedule, `[[fault]]` tables.
+    #[serde(default)]
+    pub fault: Vec<crate::faults::FaultTable>,
     /// A grid of variations for `xpdcs sweep` (read by xpdcs-sweep; a run ignores it).
     pub sweep: Option<toml::Table>,
 }
@@ -240,7 +248,10 @@ pub struct Experiment {
     pub controller: Controller,
     pub reference: Reference,
     pub plant: PlantSettings,
-    /// The file's text, kept for the log's attachments.
+    pub safety: crate::safety::Safety,
+    /// Checked against their bounds; the plan resolves their targets.
+    pub faults: Vec<crate::faults::FaultSpec>,
+    /// The file's text, kept for the log's attachments (and the plan's located errors).
     pub text: String,
 }
 
@@ -481,6 +492,8 @@ impl Experiment {
             controller: cfg.controller.build(&src, &robot)?,
             reference: cfg.reference.build(&src, &robot)?,
             plant: cfg.plant.build(&src, &robot)?,
+            safety: crate::safety::Safety::from_table(&cfg.safety, &src, &robot)?,
+            faults: crate::faults::specs(&cfg.fault, &src)?,
             duration_s,
             robot_path,
             robot,

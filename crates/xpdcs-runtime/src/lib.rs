@@ -17,6 +17,7 @@
 pub mod config;
 mod engine;
 mod error;
+pub mod faults;
 pub mod lifeline;
 mod log;
 mod node;
@@ -27,6 +28,7 @@ mod plant;
 pub mod report;
 mod roles;
 mod run;
+pub mod safety;
 mod stats;
 mod summary;
 mod transport;
@@ -40,6 +42,7 @@ pub use plant::PlantRecord;
 pub use run::{RunOutcome, plan, run, run_planned, serve_node, workload};
 pub use stats::quantile;
 pub use summary::{
-    ChannelSummary, Deadlock, JointSummary, LinkSummary, NodeSummary, RunEnd, Summary, Wait,
+    ChannelSummary, Deadlock, FaultRecord, JointSummary, LinkSummary, NodeSummary, Outcome, RunEnd,
+    SafetyRecord, Summary, Wait,
 };
 pub use transport::{Isolation, catch_termination, termination_requested};

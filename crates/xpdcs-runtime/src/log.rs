@@ -127,6 +127,27 @@ pub fn end(logger: Logger, summary: &crate::Summary) -> Result<xpdcs_log::Channe
     for n in &summary.nodes {
         logger.summary(schema::NODES.0, n).map_err(RunError::log)?;
     }
+    let ns = |s: f64| (s * 1e9).round() as u64;
+    let end_ns = ns(summary.duration_s);
+    for f in &summary.faults {
+        #[derive(serde::Serialize)]
+        struct Edge<'a> {
+            event: &'static str,
+            #[serde(flatten)]
+            fault: &'a crate::FaultRecord,
+        }
+        let until = f.until_s.map_or(end_ns, ns).min(end_ns);
+        for (event, at) in [("start", ns(f.from_s).min(end_ns)), ("end", until)] {
+            logger
+                .event(schema::FAULTS.0, at, &Edge { event, fault: f })
+                .map_err(RunError::log)?;
+        }
+    }
+    for r in &summary.safety {
+        logger
+            .event(schema::SAFETY.0, ns(r.time_s), r)
+            .map_err(RunError::log)?;
+    }
     logger
         .summary(schema::RUN_END.0, &summary.run_end())
         .map_err(RunError::log)?;

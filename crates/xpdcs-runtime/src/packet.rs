@@ -12,6 +12,9 @@ use crate::plan::{Lp, MAX_HOPS, MAX_VALUES, Plan, Process};
 /// "No channel": a credit for a forwarder's slot.
 const SLOT: u32 = u32::MAX;
 
+/// The tick of a drive the safety monitor gave, not the controller.
+pub const MONITOR: u64 = u64::MAX;
+
 mod kind {
     pub const DATA: u32 = 1;
     pub const CREDIT: u32 = 2;
@@ -187,6 +190,18 @@ pub enum Stat {
     Sampler { joint: usize, skipped: u64 },
     /// The controller: samples its law used, per joint.
     Used { joint: usize, samples: u64 },
+    /// Fault `fault` of the plan struck this many messages, samples or events here.
+    Fault { fault: usize, affected: u64 },
+    /// An actuator's commands its monitor saturated at the effort limit.
+    Saturated { joint: usize, commands: u64 },
+    /// One action of an actuator's monitor (codes of `SafetyEvent::ALL`, `SafetyAction::ALL`).
+    Safety {
+        joint: usize,
+        at: Ns,
+        event: u8,
+        action: u8,
+        value: f64,
+    },
 }
 
 /// One packet's worth of ANLCT's estimates after the law of `tick` ran at `at`.
@@ -232,12 +247,15 @@ pub enum Message {
         q: f64,
         qd: f64,
     },
-    /// Joint `joint`'s motor holds `torque` from `at`; computed from the sample of `tick`.
+    /// Joint `joint`'s motor holds `torque` from `at`; computed from the sample of `tick`
+    /// ([`MONITOR`] when the actuator's safety monitor gave it). `brake` > 0: instead of a
+    /// torque, dynamic braking with this damping (the torque is then its limit).
     Drive {
         joint: usize,
         tick: u64,
         at: Ns,
         torque: f64,
+        brake: f64,
     },
     /// Engine to transputer: handle every event before `horizon`.
     Grant {
@@ -303,8 +321,9 @@ impl Message {
                 tick,
                 at,
                 torque,
+                brake,
             } => {
-                let mut p = Packet::new(kind::DRIVE).with_values(&[torque]);
+                let mut p = Packet::new(kind::DRIVE).with_values(&[torque, brake]);
                 p.a = joint as u32;
                 p.t[0] = tick;
                 p.t[1] = at;
@@ -439,14 +458,15 @@ impl Message {
                         qd: *qd,
                     }
                 } else {
-                    let [torque] = v else {
-                        return Err(bad("a drive without its torque"));
+                    let [torque, brake] = v else {
+                        return Err(bad("a drive without its torque and braking"));
                     };
                     Message::Drive {
                         joint,
                         tick: p.t[0],
                         at: p.t[1],
                         torque: *torque,
+                        brake: *brake,
                     }
                 }
             }
@@ -526,6 +546,9 @@ mod stat {
     pub const NODE: u32 = 4;
     pub const SAMPLER: u32 = 5;
     pub const USED: u32 = 6;
+    pub const FAULT: u32 = 7;
+    pub const SATURATED: u32 = 8;
+    pub const SAFETY: u32 = 9;
 }
 
 fn encode_stat(s: &Stat) -> Packet {
@@ -563,6 +586,19 @@ fn encode_stat(s: &Stat) -> Packet {
         } => (stat::NODE, 0, vec![busy_ns, blocked_ns, forwarded]),
         Stat::Sampler { joint, skipped } => (stat::SAMPLER, joint, vec![skipped]),
         Stat::Used { joint, samples } => (stat::USED, joint, vec![samples]),
+        Stat::Fault { fault, affected } => (stat::FAULT, fault, vec![affected]),
+        Stat::Saturated { joint, commands } => (stat::SATURATED, joint, vec![commands]),
+        Stat::Safety {
+            joint,
+            at,
+            event,
+            action,
+            value,
+        } => (
+            stat::SAFETY,
+            joint,
+            vec![at, u64::from(event), u64::from(action), value.to_bits()],
+        ),
     };
     p.a = which;
     p.b = index as u32;
@@ -618,6 +654,29 @@ fn decode_stat(p: &Packet, plan: &Plan, bad: &dyn Fn(&str) -> RunError) -> Resul
             joint: index(plan.dof())?,
             samples: n[0],
         },
+        stat::FAULT => Stat::Fault {
+            fault: index(plan.faults.len())?,
+            affected: n[0],
+        },
+        stat::SATURATED => Stat::Saturated {
+            joint: index(plan.dof())?,
+            commands: n[0],
+        },
+        stat::SAFETY => {
+            let code = |v: u64, len: usize| {
+                u8::try_from(v)
+                    .ok()
+                    .filter(|c| usize::from(*c) < len)
+                    .ok_or_else(|| bad("a safety event's code"))
+            };
+            Stat::Safety {
+                joint: index(plan.dof())?,
+                at: n[0],
+                event: code(n[1], crate::safety::SafetyEvent::ALL.len())?,
+                action: code(n[2], crate::safety::SafetyAction::ALL.len())?,
+                value: f64::from_bits(n[3]),
+            }
+        }
         _ => return Err(bad("an unknown statistic")),
     })
 }

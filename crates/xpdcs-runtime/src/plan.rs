@@ -75,6 +75,10 @@ pub struct Plan {
     pub lookahead: Vec<Vec<Ns>>,
     /// The run is logged: destinations report every message, the controller its estimates.
     pub logging: bool,
+    /// The experiment's faults, their targets resolved (`crate::faults`).
+    pub faults: Vec<crate::faults::Fault>,
+    /// The actuators' monitor and the controller's policy (`crate::safety`).
+    pub safety: crate::safety::Safety,
 }
 
 /// The most memory a run may keep for its records (trajectory, commands, delays and
@@ -190,6 +194,8 @@ impl Plan {
             predicted,
             lookahead: Vec::new(),
             logging: false,
+            faults: Vec::new(),
+            safety: crate::safety::Safety::none(workload.dof),
             topology,
         };
         plan.lookahead = plan.lookahead_matrix();

@@ -42,8 +42,9 @@ pub struct PlantRecord {
 }
 
 /// A drive command waiting for its instant: (at, origin, order), joint, tick, and the
-/// torque's bits (ordered by the first: the sender and its order break ties).
-type Pending = (Reverse<(Ns, Lp, u64)>, usize, u64, u64);
+/// bits of its torque and braking (ordered by the first: the sender and its order break
+/// ties).
+type Pending = (Reverse<(Ns, Lp, u64)>, usize, u64, u64, u64);
 
 pub(crate) struct PlantLp<S: Service> {
     plan: std::sync::Arc<Plan>,
@@ -177,9 +178,11 @@ impl<S: Service> PlantLp<S> {
                             tick,
                             at,
                             torque,
+                            brake,
                         } if joint == j => {
                             let key = Reverse((at, from, r.order));
-                            self.drives.push((key, joint, tick, torque.to_bits()));
+                            let bits = (torque.to_bits(), brake.to_bits());
+                            self.drives.push((key, joint, tick, bits.0, bits.1));
                             Ok(())
                         }
                         other => Err(RunError::actor(format!(
@@ -219,8 +222,15 @@ impl<S: Service> PlantLp<S> {
             // A command of this instant before its sample: drives are messages, and a
             // process's own timer comes after the messages of its instant.
             if self.drives.peek().is_some_and(|p| p.0.0.0 == at) {
-                let (Reverse((at, _, _)), joint, tick, bits) = self.drives.pop().expect("peeked");
-                self.drive(at, joint, tick, f64::from_bits(bits));
+                let (Reverse((at, _, _)), joint, tick, torque, brake) =
+                    self.drives.pop().expect("peeked");
+                self.drive(
+                    at,
+                    joint,
+                    tick,
+                    f64::from_bits(torque),
+                    f64::from_bits(brake),
+                );
             } else {
                 self.tick(log)?;
             }
@@ -235,8 +245,15 @@ impl<S: Service> PlantLp<S> {
         })
     }
 
-    fn drive(&mut self, at: Ns, joint: usize, tick: u64, torque: f64) {
-        self.plant.command(joint, torque);
+    fn drive(&mut self, at: Ns, joint: usize, tick: u64, torque: f64, brake: f64) {
+        if brake > 0.0 {
+            self.plant.brake(joint, brake, torque);
+        } else {
+            self.plant.command(joint, torque);
+        }
+        if tick == crate::packet::MONITOR {
+            return; // the safety monitor's, not a command of the controller
+        }
         let clock = self.plan.clock;
         let delay = at.saturating_sub(clock.tick_ns(tick));
         let late = at > clock.tick_ns(tick + 1);
@@ -265,6 +282,7 @@ impl<S: Service> PlantLp<S> {
         for j in 0..self.error.len() {
             self.error[j] = q[j] - self.setpoints[j].position;
         }
+        self.check_error(k)?;
         self.norms.add(&self.error, self.plan.period());
         self.record
             .true_q
@@ -334,7 +352,7 @@ impl<S: Service> PlantLp<S> {
             Some(j) => Err(RunError::new(
                 ErrorKind::Diverged,
                 format!(
-                    "the arm diverged at t = {:.6} s (cycle {tick}): joint '{}' has q = {:e}, qd = {:e}; the loop is unstable at these gains and this rate (lower the gains, or raise rate_hz); the log holds the cycles before",
+                    "diverged at cycle {tick} (t = {:.6} s): joint '{}' has q = {:e}, qd = {:e}; the loop is unstable at these gains and this rate (lower the gains, or raise rate_hz); the log holds the cycles before",
                     self.now as f64 * 1e-9,
                     self.plant.robot().joints[j].name,
                     q[j],
@@ -342,6 +360,26 @@ impl<S: Service> PlantLp<S> {
                 ),
             )),
         }
+    }
+
+    /// A tracking error beyond `safety.max_error_rad` is a diverged run.
+    fn check_error(&self, tick: u64) -> Result<(), RunError> {
+        let bound = self.plan.safety.max_error_rad;
+        // NaN is beyond every bound.
+        let beyond = |e: f64| e.is_nan() || e.abs() > bound;
+        let Some(j) = (0..self.error.len()).find(|&j| beyond(self.error[j])) else {
+            return Ok(());
+        };
+        Err(RunError::new(
+            ErrorKind::Diverged,
+            format!(
+                "diverged at cycle {tick} (t = {:.6} s): {} |e| = {:.3e} rad, beyond safety.max_error_rad = {}; the loop is unstable at these gains and this rate (lower the controller's gains, or raise rate_hz); the log holds the cycles before",
+                self.now as f64 * 1e-9,
+                self.plant.robot().joints[j].name,
+                self.error[j].abs(),
+                xpdcs_toml::readable(bound)
+            ),
+        ))
     }
 
     /// Log the last tick's record (its period is over: the run ended).

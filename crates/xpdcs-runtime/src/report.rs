@@ -123,8 +123,8 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
         return Err("no /tracking_error messages: is this an xpdcs run log?".to_string());
     }
     let end = end.ok_or_else(|| "no /run/end record: the run did not complete (its cycles are still readable with any MCAP viewer)".to_string())?;
-    if end.apply_s.len() != names.len() {
-        return Err("/run/end: one delay per joint expected".to_string());
+    if end.apply_s.len() != names.len() || end.saturated_commands.len() != names.len() {
+        return Err("/run/end: one delay and one saturation count per joint expected".to_string());
     }
     let pacing = get("pacing")?;
     jitter.sort_unstable();
@@ -152,6 +152,7 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
                 predicted_apply_s: end.apply_s[j][0],
                 apply_delay_p50_s: end.apply_s[j][1],
                 apply_delay_max_s: end.apply_s[j][2],
+                saturated_commands: end.saturated_commands[j],
             })
             .collect(),
         channels,
@@ -168,6 +169,9 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
         slack_s: end.slack_s,
         predicted_fits: end.predicted_fits,
         deadlock: end.deadlock,
+        outcome: end.outcome,
+        faults: end.faults,
+        safety: end.safety,
         wall_s: end.wall_s,
         realtime_factor: end.realtime_factor,
         trajectory_fnv1a: end.trajectory_fnv1a,

@@ -51,7 +51,13 @@ pub fn plan(
     duration_s: f64,
     logging: bool,
 ) -> Result<Arc<Plan>, RunError> {
-    let plan = Plan::new(topology, &workload(experiment), duration_s)?.with_logging(logging);
+    let mut plan = Plan::new(topology, &workload(experiment), duration_s)?.with_logging(logging);
+    let src = xpdcs_toml::Source {
+        path: &experiment.source,
+        text: &experiment.text,
+    };
+    plan.faults = crate::faults::resolve(&experiment.faults, &plan, &experiment.robot, &src)?;
+    plan.safety = experiment.safety.clone();
     if plan.split() && experiment.controller.kind() != LawKind::Anlct {
         return Err(RunError::input(format!(
             "{}: a split controller's adaptation node runs ANLCT's update, but this run's law is {}: use --controller anlct",

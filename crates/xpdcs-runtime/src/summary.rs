@@ -4,9 +4,12 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::faults::FaultRecord;
 use crate::packet::{Final, Stat};
 use crate::plan::{Lp, Plan};
 use crate::plant::PlantRecord;
+pub use crate::safety::SafetyRecord;
+use crate::safety::{SafetyAction, SafetyEvent};
 use crate::stats::{fingerprint, quantile, quantiles};
 use xpdcs_topology::time::seconds as s;
 
@@ -23,6 +26,8 @@ pub struct JointSummary {
     pub predicted_apply_s: f64,
     pub apply_delay_p50_s: f64,
     pub apply_delay_max_s: f64,
+    /// Commands the actuator's monitor saturated at the URDF's effort limit.
+    pub saturated_commands: u64,
 }
 
 /// One logical channel. Also the `/net/latency` record of a run log, field for field.
@@ -123,6 +128,48 @@ pub struct RunEnd {
     pub deadlock: Option<Deadlock>,
     /// Per joint: the predicted, median and largest delay from sample to application, s.
     pub apply_s: Vec<[f64; 3]>,
+    /// Per joint: commands saturated at the effort limit.
+    pub saturated_commands: Vec<u64>,
+    pub outcome: Outcome,
+    pub faults: Vec<FaultRecord>,
+    pub safety: Vec<SafetyRecord>,
+}
+
+/// How a run ended. A run that returns a summary completed, safe-stopped or deadlocked;
+/// the others are errors, and `xpdcs run --json` prints them as `{outcome, message}`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Outcome {
+    Completed,
+    /// A monitor stopped the arm for good (a position or velocity limit).
+    SafeStop,
+    Deadlock,
+    Diverged,
+    Interrupted,
+    Failed,
+}
+
+impl Outcome {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Completed => "completed",
+            Outcome::SafeStop => "safe-stop",
+            Outcome::Deadlock => "deadlock",
+            Outcome::Diverged => "diverged",
+            Outcome::Interrupted => "interrupted",
+            Outcome::Failed => "failed",
+        }
+    }
+
+    /// The outcome of a run that ended with `e`.
+    pub fn of_error(e: &crate::RunError) -> Outcome {
+        match e.kind {
+            crate::ErrorKind::Diverged => Outcome::Diverged,
+            crate::ErrorKind::Interrupted => Outcome::Interrupted,
+            crate::ErrorKind::Deadlock => Outcome::Deadlock,
+            _ => Outcome::Failed,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -162,6 +209,12 @@ pub struct Summary {
     pub predicted_fits: bool,
     /// Null, or the deadlock that ended the run.
     pub deadlock: Option<Deadlock>,
+    /// completed, safe-stop or deadlock (the other outcomes end a run with an error).
+    pub outcome: Outcome,
+    /// The fault schedule and what each fault struck.
+    pub faults: Vec<FaultRecord>,
+    /// Every action of the actuators' safety monitors, in time order.
+    pub safety: Vec<SafetyRecord>,
     pub wall_s: f64,
     /// Simulated seconds per wall second.
     pub realtime_factor: f64,
@@ -291,6 +344,9 @@ impl Summary {
             .collect();
         let n = plan.dof();
         let (mut used, mut skipped) = (vec![0u64; n], 0u64);
+        let mut saturated = vec![0u64; n];
+        let mut struck = vec![0u64; plan.faults.len()];
+        let mut safety: Vec<(u64, usize, SafetyRecord)> = Vec::new();
         for (lp, f) in p.finals {
             for stat in &f.stats {
                 match *stat {
@@ -333,6 +389,26 @@ impl Summary {
                     }
                     Stat::Sampler { skipped: k, .. } => skipped += k,
                     Stat::Used { joint, samples } => used[joint] = samples,
+                    Stat::Fault { fault, affected } => struck[fault] += affected,
+                    Stat::Saturated { joint, commands } => saturated[joint] += commands,
+                    Stat::Safety {
+                        joint,
+                        at,
+                        event,
+                        action,
+                        value,
+                    } => safety.push((
+                        at,
+                        joint,
+                        SafetyRecord {
+                            time_s: s(at),
+                            node: plan.node_name(*lp - 1).to_string(),
+                            joint: p.experiment.robot.joints[joint].name.clone(),
+                            event: SafetyEvent::ALL[usize::from(event)].as_str().into(),
+                            action: SafetyAction::ALL[usize::from(action)].as_str().into(),
+                            value,
+                        },
+                    )),
                 }
             }
         }
@@ -355,8 +431,28 @@ impl Summary {
                     predicted_apply_s: s(plan.predicted.apply_ns[j]),
                     apply_delay_p50_s: s(p50),
                     apply_delay_max_s: s(max),
+                    saturated_commands: saturated[j],
                 }
             })
+            .collect();
+        // In time order, ties by joint: the same list whichever actor reported first.
+        safety.sort_by_key(|(at, joint, _)| (*at, *joint));
+        let safety: Vec<SafetyRecord> = safety.into_iter().map(|(_, _, r)| r).collect();
+        let outcome = if p.deadlock.is_some() {
+            Outcome::Deadlock
+        } else if safety
+            .iter()
+            .any(|r| r.action == SafetyAction::SafeStop.as_str())
+        {
+            Outcome::SafeStop
+        } else {
+            Outcome::Completed
+        };
+        let faults = plan
+            .faults
+            .iter()
+            .zip(&struck)
+            .map(|(f, &n)| FaultRecord::new(&f.spec, n))
             .collect();
         let mut jitter: Vec<u64> = record
             .jitter_ns
@@ -391,6 +487,9 @@ impl Summary {
             slack_s: Some(plan.predicted.slack()).filter(|s| s.is_finite()),
             predicted_fits: plan.predicted.fits(),
             deadlock: p.deadlock,
+            outcome,
+            faults,
+            safety,
             wall_s: p.wall_s,
             realtime_factor: if p.wall_s > 0.0 {
                 duration_s / p.wall_s
@@ -418,6 +517,10 @@ impl Summary {
             skipped_samples: self.skipped_samples,
             trajectory_fnv1a: self.trajectory_fnv1a.clone(),
             deadlock: self.deadlock.clone(),
+            saturated_commands: self.joints.iter().map(|j| j.saturated_commands).collect(),
+            outcome: self.outcome,
+            faults: self.faults.clone(),
+            safety: self.safety.clone(),
             apply_s: self
                 .joints
                 .iter()
@@ -541,6 +644,37 @@ impl Summary {
         );
         if let Some(d) = &self.deadlock {
             let _ = writeln!(s, "DEADLOCK: {}", d.describe());
+        }
+        let saturated: u64 = self.joints.iter().map(|j| j.saturated_commands).sum();
+        let _ = writeln!(
+            s,
+            "outcome: {}; {saturated} commands saturated at the URDF's effort limits",
+            self.outcome.as_str()
+        );
+        for f in &self.faults {
+            let until = f
+                .until_s
+                .map_or("the end".to_string(), |u| format!("{u:.6} s"));
+            let _ = writeln!(
+                s,
+                "fault {} on {} from {:.6} s to {until}: struck {}",
+                f.kind, f.target, f.from_s, f.affected
+            );
+        }
+        const SHOWN: usize = 20;
+        for r in self.safety.iter().take(SHOWN) {
+            let _ = writeln!(
+                s,
+                "safety t = {:.6} s: {} ({}) {} -> {} ({:.4e})",
+                r.time_s, r.node, r.joint, r.event, r.action, r.value
+            );
+        }
+        if self.safety.len() > SHOWN {
+            let _ = writeln!(
+                s,
+                "safety: {} more actions (all in --json and on the log's /safety)",
+                self.safety.len() - SHOWN
+            );
         }
         if let (Some(p50), Some(p99), Some(max)) =
             (self.jitter_p50_s, self.jitter_p99_s, self.jitter_max_s)

@@ -18,6 +18,7 @@ use xpdcs_topology::{ChannelPolicy, NodeId, Ns};
 
 use super::{Callback, Core, EventKind, Job};
 use crate::error::RunError;
+use crate::faults::{FaultKind, Target};
 use crate::packet::{Blocked, Data, Message, Stat, wall_ns};
 use crate::plan::{MAX_HOPS, MAX_VALUES, Plan, Process, lp_of};
 use crate::stats::quantiles;
@@ -44,6 +45,17 @@ pub(crate) struct Msg {
     offered: Ns,
     /// The process it belongs to here: its producer, or the forwarder holding it.
     owner: Process,
+    /// A link-down fault has held it (counted once).
+    held: bool,
+}
+
+/// What link faults do to one transfer.
+#[derive(Debug, Default, Clone, Copy)]
+struct Strike {
+    lost: bool,
+    delay_ns: Ns,
+    /// (value, bit) to flip.
+    corrupt: Option<(usize, u32)>,
 }
 
 /// A link direction this transputer sends on.
@@ -56,6 +68,10 @@ struct Outgoing {
     slot_credits: u32,
     messages: u64,
     busy_ns: u64,
+    /// The plan's link faults of this direction.
+    faults: Vec<usize>,
+    /// When a link-down ends, once its wake-up is set.
+    resume_at: Option<Ns>,
 }
 
 /// The receiving end of a channel that ends here.
@@ -125,6 +141,10 @@ impl Links {
                     slot_credits: 1,
                     messages: 0,
                     busy_ns: 0,
+                    faults: (0..plan.faults.len())
+                        .filter(|&f| plan.faults[f].target == Target::Dir(d))
+                        .collect(),
+                    resume_at: None,
                 });
             }
         }
@@ -213,6 +233,7 @@ impl Links {
             parts_got: 0,
             offered: 0,
             owner: Process::Control,
+            held: false,
         });
         self.msgs.len() - 1
     }
@@ -425,6 +446,7 @@ impl<S: Service> Core<S> {
         m.tick = tick;
         m.hop = 0;
         m.owner = process;
+        m.held = false;
         m.values[..values.len()].copy_from_slice(values);
         m.len = values.len();
         let ns = self.cpu_model.startup_ns();
@@ -478,6 +500,9 @@ impl<S: Service> Core<S> {
         };
         let (channel, hop) = (self.links.msgs[slot].channel, self.links.msgs[slot].hop);
         let plan = self.plan.clone();
+        if self.link_down(o, slot) {
+            return Ok(());
+        }
         let c = &plan.channels[channel];
         let last = hop + 1 == c.hops.len();
         let latest = self.links.policy == ChannelPolicy::Latest;
@@ -495,7 +520,8 @@ impl<S: Service> Core<S> {
             self.links.out[o].slot_credits -= 1;
         }
         let now = self.now;
-        let end = now + c.transfer_ns[hop];
+        let strike = self.link_faults(o, slot);
+        let end = now + c.transfer_ns[hop] + strike.delay_ns;
         let out = &mut self.links.out[o];
         out.queue.pop_front();
         out.crossing = Some(slot);
@@ -503,6 +529,28 @@ impl<S: Service> Core<S> {
         out.busy_ns += end - now;
         if !latest {
             self.links.blocked_ns += now - self.links.msgs[slot].offered;
+        }
+        if let Some((value, bit)) = strike.corrupt {
+            let v = &mut self.links.msgs[slot].values[value];
+            *v = f64::from_bits(v.to_bits() ^ (1u64 << bit));
+        }
+        if strike.lost {
+            // The receiving interface discards it: nothing reaches the receiver, and the
+            // credit it used is free again one acknowledge after the transfer.
+            let d = plan.dirs[dir];
+            let credit = if last {
+                (!latest).then_some(Some(channel))
+            } else {
+                Some(None)
+            };
+            if let Some(channel) = credit {
+                self.push_local(end + d.ack_ns, EventKind::Credit { dir, channel });
+            }
+            let m = &mut self.links.msgs[slot];
+            m.hop_start[hop] = now;
+            m.hop_end[hop] = end;
+            self.push_local(end, EventKind::LinkFree(dir));
+            return Ok(());
         }
         let m = &mut self.links.msgs[slot];
         m.hop_start[hop] = now;
@@ -537,6 +585,68 @@ impl<S: Service> Core<S> {
         }
         self.push_local(end, EventKind::LinkFree(dir));
         Ok(())
+    }
+
+    /// Whether a link-down fault holds the direction's head message now; if so, the
+    /// direction is woken when the fault ends.
+    fn link_down(&mut self, o: usize, slot: usize) -> bool {
+        let now = self.now;
+        let dir = self.links.out[o].dir;
+        let Some(f) = self.links.out[o].faults.iter().copied().find(|&f| {
+            self.plan.faults[f].spec.kind == FaultKind::LinkDown && self.plan.faults[f].active(now)
+        }) else {
+            return false;
+        };
+        if !self.links.msgs[slot].held {
+            self.links.msgs[slot].held = true;
+            self.hit(f);
+        }
+        let until = self.plan.faults[f].spec.until_ns;
+        if until != xpdcs_topology::NEVER && self.links.out[o].resume_at != Some(until) {
+            self.links.out[o].resume_at = Some(until);
+            self.push_local(until, EventKind::LinkUp(dir));
+        }
+        true
+    }
+
+    /// What the direction's loss, delay and corruption faults do to the message in `slot`,
+    /// whose transfer starts now.
+    fn link_faults(&mut self, o: usize, slot: usize) -> Strike {
+        let mut strike = Strike::default();
+        let now = self.now;
+        let m = &self.links.msgs[slot];
+        let (channel, seq, hop, len) = (m.channel as u64, m.seq, m.hop as u64, m.len);
+        for i in 0..self.links.out[o].faults.len() {
+            let f = self.links.out[o].faults[i];
+            let fault = &self.plan.faults[f];
+            if !fault.active(now) {
+                continue;
+            }
+            let draw = fault.uniform(channel, seq, hop);
+            let struck = match fault.spec.kind {
+                FaultKind::LinkDelay => {
+                    strike.delay_ns += fault.spec.delay_ns;
+                    true
+                }
+                FaultKind::LinkLoss if draw < fault.spec.probability => {
+                    strike.lost = true;
+                    true
+                }
+                FaultKind::LinkCorrupt if draw < fault.spec.probability => {
+                    // Which bit of which value: the draw's own digits.
+                    let pick = fault.uniform(channel, seq, hop ^ 0x5a5a);
+                    let value = ((pick * len as f64) as usize).min(len.saturating_sub(1));
+                    let bit = (fault.uniform(channel, seq, hop ^ 0xa5a5) * 64.0) as u32 % 64;
+                    strike.corrupt = Some((value, bit));
+                    true
+                }
+                _ => false,
+            };
+            if struck {
+                self.hit(f);
+            }
+        }
+        strike
     }
 
     pub(super) fn link_free(&mut self, dir: usize) -> Result<(), RunError> {

@@ -18,7 +18,8 @@ use xpdcs_topology::cpu::{Cpu, Priority, Started};
 use xpdcs_topology::{NEVER, NodeId, Ns, Processor};
 
 use crate::error::RunError;
-use crate::packet::{Blocked, Done, Message, Stat, wall_ns};
+use crate::faults::{FaultKind, Target};
+use crate::packet::{Blocked, Done, MONITOR, Message, Stat, wall_ns};
 use crate::plan::{Lp, MAX_HOPS, MAX_VALUES, PLANT, Plan, lp_of};
 use crate::roles::{Role, RoleJob, Timer};
 use crate::transport::{Input, Isolation, Outlet, Ports, Qos};
@@ -46,10 +47,12 @@ pub(crate) enum Job {
     /// Forwarding the message in the slot.
     Forward(usize),
     /// Driving the motor: the plant is told when the job starts, since it ends then plus
-    /// `apply_ns` for certain (high priority is never preempted).
+    /// `apply_ns` for certain (high priority is never preempted). `tick` is
+    /// [`MONITOR`] for the safety monitor's own actions, `brake` > 0 for dynamic braking.
     Apply {
         joint: usize,
         torque: f64,
+        brake: f64,
         tick: u64,
     },
 }
@@ -63,6 +66,8 @@ enum EventKind {
         channel: Option<usize>,
     },
     LinkFree(usize),
+    /// A link-down fault on this direction ended.
+    LinkUp(usize),
     CpuDone(u64),
     Timer(Timer),
 }
@@ -71,7 +76,7 @@ impl EventKind {
     fn class(&self) -> u8 {
         match self {
             EventKind::Arrive(_) | EventKind::Credit { .. } => 0,
-            EventKind::LinkFree(_) => 1,
+            EventKind::LinkFree(_) | EventKind::LinkUp(_) => 1,
             EventKind::CpuDone(_) => 2,
             EventKind::Timer(_) => 3,
         }
@@ -132,6 +137,10 @@ pub(crate) struct Core<S: Service> {
     /// Each input's message being assembled from its parts.
     assembling: Vec<Option<usize>>,
     started: bool,
+    /// Per fault of the plan: messages, samples or events it struck here.
+    fault_hits: Vec<u64>,
+    /// The plan's faults of this node (crash, stall).
+    node_faults: Vec<usize>,
 }
 
 /// A transputer: its role and everything else.
@@ -200,6 +209,10 @@ impl<S: Service> Transputer<S> {
             drive,
             assembling,
             started: false,
+            fault_hits: vec![0; plan.faults.len()],
+            node_faults: (0..plan.faults.len())
+                .filter(|&f| plan.faults[f].target == Target::Node(id))
+                .collect(),
             lp,
             id,
             plan,
@@ -239,6 +252,9 @@ impl<S: Service> Transputer<S> {
                 break;
             }
             self.core.events.pop();
+            if self.core.struck(e) {
+                continue;
+            }
             self.core.now = e.key.0;
             self.core.handle(e.kind)?;
             self.dispatch()?;
@@ -278,6 +294,11 @@ impl<S: Service> Transputer<S> {
     /// End-of-run statistics.
     pub fn stats(&self) -> Vec<Stat> {
         let mut out = self.core.links.stats(&self.core.plan, self.core.id);
+        for (fault, &affected) in self.core.fault_hits.iter().enumerate() {
+            if affected > 0 {
+                out.push(Stat::Fault { fault, affected });
+            }
+        }
         out.push(Stat::Node {
             busy_ns: self.core.cpu.busy_until(self.core.plan.end_ns),
             blocked_ns: self.core.links.blocked_ns,
@@ -303,6 +324,32 @@ impl<S: Service> Core<S> {
             return 0;
         }
         self.events.peek().map_or(NEVER, |Reverse(e)| e.key.0)
+    }
+
+    /// Whether a node fault takes event `e`: a crashed node drops it, a stalled one handles
+    /// it when the stall ends (in the order it would have had).
+    fn struck(&mut self, e: Event) -> bool {
+        let at = e.key.0;
+        for i in 0..self.node_faults.len() {
+            let f = self.node_faults[i];
+            let fault = &self.plan.faults[f];
+            if !fault.active(at) {
+                continue;
+            }
+            self.fault_hits[f] += 1;
+            if fault.spec.kind == FaultKind::NodeStall {
+                let mut deferred = e;
+                deferred.key.0 = fault.spec.until_ns;
+                self.events.push(Reverse(deferred));
+            }
+            return true;
+        }
+        false
+    }
+
+    /// Count a strike of fault `fault` here.
+    pub fn hit(&mut self, fault: usize) {
+        self.fault_hits[fault] += 1;
     }
 
     fn push_local(&mut self, at: Ns, kind: EventKind) {
@@ -376,6 +423,7 @@ impl<S: Service> Core<S> {
                 self.try_start(dir)
             }
             EventKind::LinkFree(dir) => self.link_free(dir),
+            EventKind::LinkUp(dir) => self.try_start(dir),
             EventKind::CpuDone(generation) => {
                 if generation != self.cpu_generation {
                     return Ok(()); // the job it was for was preempted
@@ -410,6 +458,7 @@ impl<S: Service> Core<S> {
             if let Job::Apply {
                 joint,
                 torque,
+                brake,
                 tick,
             } = s.tag
             {
@@ -419,6 +468,7 @@ impl<S: Service> Core<S> {
                     tick,
                     at: s.end,
                     torque,
+                    brake,
                 })?;
             }
         }
@@ -434,6 +484,8 @@ impl<S: Service> Core<S> {
             Job::Startup(slot) => self.offer_output(slot),
             Job::Receive(slot) => self.received(slot),
             Job::Forward(slot) => self.forwarded(slot),
+            // The monitor's own actions are not the driver process's.
+            Job::Apply { tick: MONITOR, .. } => Ok(()),
             Job::Apply { .. } => {
                 self.deferred.push_back(Callback::Cpu(RoleJob::Drive));
                 Ok(())
@@ -447,15 +499,14 @@ impl<S: Service> Core<S> {
     }
 
     /// The plant's sample of tick `tick`, if it came (it always has once the sample's CPU
-    /// time is over: it is the plant's lookahead to the actuator).
-    pub fn sense(&mut self, tick: u64) -> Option<(f64, f64)> {
-        while self.senses.front().is_some_and(|s| s.0 < tick) {
+    /// time is over: it is the plant's lookahead to the actuator). A sampler that a stall
+    /// held past its tick, whose sample is gone from the last eight kept, reads the oldest
+    /// one still kept: the returned tick says which.
+    pub fn sense(&mut self, tick: u64) -> Option<(u64, f64, f64)> {
+        while self.senses.front().is_some_and(|s| s.0 < tick) && self.senses.len() > 1 {
             self.senses.pop_front();
         }
-        self.senses
-            .front()
-            .filter(|s| s.0 == tick)
-            .map(|&(_, q, qd)| (q, qd))
+        self.senses.front().copied().filter(|s| s.0 >= tick)
     }
 
     /// Drive the motor: `apply_ns` of high-priority CPU, then the motor holds `torque`.
@@ -467,7 +518,24 @@ impl<S: Service> Core<S> {
             Job::Apply {
                 joint,
                 torque,
+                brake: 0.0,
                 tick,
+            },
+        )
+    }
+
+    /// The safety monitor's own drive: a torque, or (`brake` > 0) dynamic braking with
+    /// that damping and `torque` as its limit. It costs what a command costs.
+    pub fn monitor_drive(&mut self, joint: usize, torque: f64, brake: f64) -> Result<(), RunError> {
+        let ns = self.cpu_model.apply_ns();
+        self.cpu(
+            Priority::High,
+            ns,
+            Job::Apply {
+                joint,
+                torque,
+                brake,
+                tick: MONITOR,
             },
         )
     }

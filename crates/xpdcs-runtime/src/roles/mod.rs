@@ -42,6 +42,8 @@ pub enum Timer {
     Sampler(u64),
     /// The host's reference stream, for this tick.
     Stream(u64),
+    /// An actuator's command watchdog.
+    Watchdog,
 }
 
 /// One transputer's processes.
@@ -95,7 +97,7 @@ impl Role {
 
     pub fn stats(&self) -> Vec<Stat> {
         match self {
-            Role::Actuator(a) => vec![a.stat()],
+            Role::Actuator(a) => a.stats(),
             Role::Controller(c) => c.stats(),
             Role::Host(_) | Role::Adaptation(_) | Role::Router => Vec::new(),
         }

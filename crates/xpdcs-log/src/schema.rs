@@ -92,7 +92,7 @@ pub const FAULTS: Topic = (
 pub const SAFETY: Topic = (
     "/safety",
     "xpdcs.SafetyAction",
-    r#"{"type":"object","description":"one action of an actuator's safety monitor (log time = its instant): the node and joint, the event (watchdog, command-resumed, position-limit, velocity-limit, invalid-command), the action (hold, zero, brake, safe-stop, resume), and the value that tripped it (rad, rad/s; for the watchdog and a resumption the age of the last command, s)","properties":{"time_s":{"type":"number"},"node":{"type":"string"},"joint":{"type":"string"},"event":{"type":"string"},"action":{"type":"string"},"value":{"type":"number"}},"required":["time_s","node","joint","event","action","value"]}"#,
+    r#"{"type":"object","description":"one action of an actuator's safety monitor (log time = its instant): the node and joint, the event (watchdog, command-resumed, position-limit, velocity-limit, invalid-command), the action (hold, zero, brake, safe-stop, resume), and the value that tripped it (rad, rad/s; for the watchdog and a resumption the age of the last command, s; 0 when it was not finite)","properties":{"time_s":{"type":"number"},"node":{"type":"string"},"joint":{"type":"string"},"event":{"type":"string"},"action":{"type":"string"},"value":{"type":"number"}},"required":["time_s","node","joint","event","action","value"]}"#,
 );
 
 /// Topics written at the end of a run from its summary, each message at its own instant.

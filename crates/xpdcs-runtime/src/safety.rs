@@ -262,6 +262,7 @@ pub struct SafetyRecord {
     pub joint: String,
     pub event: String,
     pub action: String,
-    /// The measured value that tripped a limit (rad, rad/s), or the command's age (s).
+    /// The measured value that tripped a limit (rad, rad/s), or the command's age (s); 0
+    /// for a value that was not finite (an invalid command, a corrupted reading).
     pub value: f64,
 }

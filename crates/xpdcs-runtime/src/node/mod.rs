@@ -511,33 +511,24 @@ impl<S: Service> Core<S> {
 
     /// Drive the motor: `apply_ns` of high-priority CPU, then the motor holds `torque`.
     pub fn drive(&mut self, joint: usize, torque: f64, tick: u64) -> Result<(), RunError> {
-        let ns = self.cpu_model.apply_ns();
-        self.cpu(
-            Priority::High,
-            ns,
-            Job::Apply {
-                joint,
-                torque,
-                brake: 0.0,
-                tick,
-            },
-        )
+        self.apply(joint, torque, 0.0, tick)
     }
 
     /// The safety monitor's own drive: a torque, or (`brake` > 0) dynamic braking with
     /// that damping and `torque` as its limit. It costs what a command costs.
     pub fn monitor_drive(&mut self, joint: usize, torque: f64, brake: f64) -> Result<(), RunError> {
+        self.apply(joint, torque, brake, MONITOR)
+    }
+
+    fn apply(&mut self, joint: usize, torque: f64, brake: f64, tick: u64) -> Result<(), RunError> {
         let ns = self.cpu_model.apply_ns();
-        self.cpu(
-            Priority::High,
-            ns,
-            Job::Apply {
-                joint,
-                torque,
-                brake,
-                tick: MONITOR,
-            },
-        )
+        let job = Job::Apply {
+            joint,
+            torque,
+            brake,
+            tick,
+        };
+        self.cpu(Priority::High, ns, job)
     }
 
     fn send(&mut self, to: Lp, message: Message, at: Ns) -> Result<(), RunError> {

@@ -282,6 +282,8 @@ impl Actuator {
     }
 
     fn record(&mut self, at: Ns, event: SafetyEvent, action: SafetyAction, value: f64) {
+        // A NaN or infinite reading (a corrupted message) is recorded as 0: the event names it.
+        let value = if value.is_finite() { value } else { 0.0 };
         if self.records.len() < MAX_RECORDS {
             self.records.push(Record {
                 at,

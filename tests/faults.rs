@@ -239,3 +239,117 @@ fn a_crashed_controller_ends_in_a_braked_arm_at_rest() {
         );
     }
 }
+
+/// A topology file like the star with `replace` applied, in the temporary directory.
+fn star_with(name: &str, from: &str, to: &str) -> PathBuf {
+    let star = std::fs::read_to_string("topologies/star.toml").unwrap();
+    assert!(star.contains(from));
+    let path =
+        std::env::temp_dir().join(format!("xpdcs-faults-{}-{name}.toml", std::process::id()));
+    std::fs::write(&path, star.replace(from, to)).unwrap();
+    path
+}
+
+fn joint_field(summary: &serde_json::Value, joint: &str, field: &str) -> f64 {
+    summary["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|j| j["name"] == joint)
+        .unwrap()[field]
+        .as_f64()
+        .unwrap()
+}
+
+#[test]
+fn the_controllers_missing_state_policies_do_what_they_say() {
+    // The elbow's state link is down for 100 ms; the controller waits 1.5 periods.
+    let policy = |p: &str| {
+        config(
+            &format!("policy-{p}"),
+            &format!(
+                "[safety]\nwatchdog_periods = 4\nmissing_state = \"{p}\"\nstate_timeout_periods = 1.5\n[[fault]]\nkind = \"link-down\"\nlink = \"act1->ctrl\"\nfrom_s = 1.0\nuntil_s = 1.1\n"
+            ),
+        )
+    };
+    // Waiting stops the loop: no joint gets a command, both watchdogs brake.
+    let wait = run(&policy("wait"), &[]);
+    assert_eq!(actions(&wait, "elbow")[0].0, "watchdog");
+    assert_eq!(actions(&wait, "shoulder")[0].0, "watchdog");
+    assert_eq!(joint_field(&wait, "elbow", "stale_states"), 0.0);
+    // Extrapolating keeps both joints tracking through the outage: no monitor acts.
+    let extrapolate = run(&policy("extrapolate"), &[]);
+    assert_eq!(extrapolate["safety"], serde_json::json!([]));
+    let stale = joint_field(&extrapolate, "elbow", "stale_states");
+    assert!((40.0..=80.0).contains(&stale), "{stale}");
+    assert_eq!(joint_field(&extrapolate, "shoulder", "stale_states"), 0.0);
+    assert!(joint_field(&extrapolate, "elbow", "max_abs") < 0.07);
+    let threaded = run(&policy("extrapolate"), &["--isolation", "thread"]);
+    assert_eq!(
+        threaded["trajectory_fnv1a"],
+        extrapolate["trajectory_fnv1a"]
+    );
+    // The last state, frozen for 100 ms, drives the elbow off: its velocity limit stops it.
+    let last = run(&policy("last"), &[]);
+    assert_eq!(last["outcome"], "safe-stop");
+    assert_eq!(actions(&last, "elbow")[0].0, "velocity-limit");
+    // Skipping sends nothing: the watchdogs act, as when waiting, and the states are counted.
+    let skip = run(&policy("skip"), &[]);
+    assert_eq!(actions(&skip, "shoulder")[0].0, "watchdog");
+    assert!(joint_field(&skip, "elbow", "stale_states") > 0.0);
+}
+
+#[test]
+fn a_safe_stop_sends_an_e_stop_to_the_other_actuators() {
+    let stuck =
+        "[[fault]]\nkind = \"sensor-stuck\"\njoint = \"elbow\"\nfrom_s = 1.0\nuntil_s = 1.1\n";
+    let stopped = run(&config("estop", stuck), &[]);
+    assert_eq!(stopped["outcome"], "safe-stop");
+    let elbow = actions(&stopped, "elbow");
+    let shoulder = actions(&stopped, "shoulder");
+    assert_eq!(elbow[0].0, "velocity-limit");
+    assert_eq!(
+        (shoulder[0].0.as_str(), shoulder[0].1.as_str()),
+        ("e-stop", "safe-stop")
+    );
+    // Over the network: two hops through the controller on the star.
+    let after = shoulder[0].2 - elbow[0].2;
+    assert!((5e-6..1e-4).contains(&after), "{after}");
+    let estop = stopped["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["channel"] == "estop1_0")
+        .expect("the e-stop channel that carried a message is listed");
+    assert_eq!(estop["messages"], 1);
+    // Without the e-stop the shoulder goes on.
+    let alone = run(
+        &config("no-estop", &format!("[safety]\nestop = false\n{stuck}")),
+        &[],
+    );
+    assert_eq!(actions(&alone, "shoulder"), vec![]);
+    assert_eq!(actions(&alone, "elbow")[0].0, "velocity-limit");
+}
+
+#[test]
+fn a_checksum_turns_corrupted_commands_into_lost_ones() {
+    let corrupt = "[safety]\nwatchdog_periods = 4\n[[fault]]\nkind = \"link-corrupt\"\nlink = \"ctrl->act0\"\nfrom_s = 1.0\nuntil_s = 1.05\nprobability = 1.0\n";
+    let corrupt = config("corrupt", corrupt);
+    let star = std::fs::canonicalize("topologies/star.toml").unwrap();
+    let plain = run_on(star.to_str().unwrap(), &corrupt, &[]);
+    let crc = star_with(
+        "crc",
+        "channel = \"sync\"",
+        "channel = \"sync\"\nchecksum = true",
+    );
+    let checked = run_on(crc.to_str().unwrap(), &corrupt, &[]);
+    std::fs::remove_file(&crc).ok();
+    // Every shoulder command of those 50 ms is corrupted: used as they come without a
+    // checksum, dropped with one, so the shoulder's watchdog brakes.
+    assert_eq!(plain["faults"][0]["affected"], 40);
+    assert_eq!(actions(&plain, "shoulder"), vec![]);
+    let shoulder = actions(&checked, "shoulder");
+    assert_eq!(shoulder[0].0, "watchdog", "{shoulder:?}");
+    let applied = |s: &serde_json::Value| s["commands_applied"].as_u64().unwrap();
+    assert_eq!(applied(&plain) - applied(&checked), 40);
+}

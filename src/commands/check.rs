@@ -116,8 +116,9 @@ pub fn run(args: &CheckArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::Input(e.to_string()))?;
     let work = workload(&robot, law);
     // What a run refuses of the network alone (routes too long for a message's hop
-    // record, a run too long to keep), refused here with the same message.
-    xpdcs_runtime::Plan::new(bound.clone(), &work, args.duration.unwrap_or(10.0))
+    // record, a run too long to keep), refused here with the same message; with the
+    // e-stop channels a run has by default.
+    xpdcs_runtime::Plan::new(bound.clone(), &work, args.duration.unwrap_or(10.0), true)
         .map_err(super::run::run_error)?;
     print(args, &bound, &robot, law, &work)
 }

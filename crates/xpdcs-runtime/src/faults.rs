@@ -27,9 +27,11 @@
 //!   engines; `link-down` without an end models a link that never recovers.)
 //! - **link-delay**: each transfer takes `delay_s` longer (a slower or retrying link):
 //!   its direction stays busy, and everything behind waits too.
-//! - **link-corrupt**: one bit of one value of the message flips; the receiver uses what
-//!   it gets (a flipped exponent bit makes a huge number: the monitor's effort limit and
-//!   finite check are what stand in its way).
+//! - **link-corrupt**: one bit of one value of the message flips (of its 32-bit float on
+//!   the wire); the receiver uses what it gets (a flipped exponent bit makes a huge number:
+//!   the monitor's effort limit and finite check are what stand in its way), unless the
+//!   topology's `[protocol] checksum = true`: then the receiving process discards it, as a
+//!   lost message, and its credit is given again.
 //! - **node-crash**: from `from_s` the transputer does nothing, for good: no process runs,
 //!   nothing is forwarded, nothing it was sent is taken.
 //! - **node-stall**: the transputer freezes from `from_s` to `until_s`, then goes on with

@@ -106,6 +106,8 @@ pub struct Data {
     pub host_hop: [u32; MAX_HOPS],
     pub len: usize,
     pub values: [f64; MAX_VALUES],
+    /// A link fault flipped a bit of it (what a receiver's checksum would detect).
+    pub corrupt: bool,
 }
 
 impl Data {
@@ -190,6 +192,8 @@ pub enum Stat {
     Sampler { joint: usize, skipped: u64 },
     /// The controller: samples its law used, per joint.
     Used { joint: usize, samples: u64 },
+    /// The controller: states its missing-input policy stood in for, per joint.
+    Stale { joint: usize, samples: u64 },
     /// Fault `fault` of the plan struck this many messages, samples or events here.
     Fault { fault: usize, affected: u64 },
     /// An actuator's commands its monitor saturated at the effort limit.
@@ -294,6 +298,7 @@ impl Message {
                 p.hops = d.hops as u32;
                 p.hop_end = d.hop_end;
                 p.hop_wall = d.host_hop;
+                p.c = u32::from(d.corrupt);
                 p
             }
             Message::Credit { dir, channel, at } => {
@@ -432,6 +437,7 @@ impl Message {
                     host_hop: p.hop_wall,
                     len: p.len as usize,
                     values: p.values,
+                    corrupt: p.c != 0,
                 })
             }
             kind::CREDIT => Message::Credit {
@@ -549,6 +555,7 @@ mod stat {
     pub const FAULT: u32 = 7;
     pub const SATURATED: u32 = 8;
     pub const SAFETY: u32 = 9;
+    pub const STALE: u32 = 10;
 }
 
 fn encode_stat(s: &Stat) -> Packet {
@@ -586,6 +593,7 @@ fn encode_stat(s: &Stat) -> Packet {
         } => (stat::NODE, 0, vec![busy_ns, blocked_ns, forwarded]),
         Stat::Sampler { joint, skipped } => (stat::SAMPLER, joint, vec![skipped]),
         Stat::Used { joint, samples } => (stat::USED, joint, vec![samples]),
+        Stat::Stale { joint, samples } => (stat::STALE, joint, vec![samples]),
         Stat::Fault { fault, affected } => (stat::FAULT, fault, vec![affected]),
         Stat::Saturated { joint, commands } => (stat::SATURATED, joint, vec![commands]),
         Stat::Safety {
@@ -651,6 +659,10 @@ fn decode_stat(p: &Packet, plan: &Plan, bad: &dyn Fn(&str) -> RunError) -> Resul
             skipped: n[0],
         },
         stat::USED => Stat::Used {
+            joint: index(plan.dof())?,
+            samples: n[0],
+        },
+        stat::STALE => Stat::Stale {
             joint: index(plan.dof())?,
             samples: n[0],
         },

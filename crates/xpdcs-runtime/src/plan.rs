@@ -45,6 +45,8 @@ pub struct ChannelPlan {
     /// The process that outputs it at `from`, and the one that inputs it at `to`.
     pub producer: Process,
     pub consumer: Process,
+    /// It carries a message every cycle (an e-stop does not): records are sized for it.
+    pub periodic: bool,
 }
 
 /// A link direction that carries traffic.
@@ -93,16 +95,21 @@ pub fn record_bytes_per_cycle(joints: usize, hops_per_channel: impl Iterator<Ite
 }
 
 impl Plan {
-    /// The plan of a run of `duration_s`. Fails, before any actor exists, on what a run
-    /// cannot carry: a route too long for a message's hop record, a run too long to keep.
+    /// The plan of a run of `duration_s`, with the actuators' e-stop channels if `estop`.
+    /// Fails, before any actor exists, on what a run cannot carry: a route too long for a
+    /// message's hop record, a run too long to keep.
     pub fn new(
         topology: BoundTopology,
         workload: &Workload,
         duration_s: f64,
+        estop: bool,
     ) -> Result<Plan, RunError> {
         let t = &topology.topology;
         let clock = t.clock();
-        let routes = topology.routes();
+        let mut routes = topology.routes();
+        if estop {
+            routes.extend(topology.estop_routes());
+        }
         // Every link direction that carries traffic, ordered by its ends.
         let mut dirs: Vec<DirPlan> = routes
             .iter()
@@ -119,8 +126,13 @@ impl Plan {
         let mut channels = Vec::new();
         for route in &routes {
             if route.hops.len() > MAX_HOPS {
+                let escape = if matches!(route.channel, Channel::EStop { .. }) {
+                    ", or turn the e-stop off ([safety] estop = false)"
+                } else {
+                    ""
+                };
                 return Err(RunError::input(format!(
-                    "{}: channel {} crosses {} links; a message records at most {} hops: shorten the route (add a link)",
+                    "{}: channel {} crosses {} links; a message records at most {} hops: shorten the route (add a link){escape}",
                     t.source.display(),
                     route.channel.label(),
                     route.hops.len(),
@@ -128,7 +140,7 @@ impl Plan {
                 )));
             }
             let values = workload.message_values(route.channel);
-            let bytes = workload.message_bytes(route.channel);
+            let bytes = workload.message_bytes(route.channel, t.protocol.checksum);
             let hop_dirs: Vec<usize> = route
                 .hops
                 .iter()
@@ -155,6 +167,7 @@ impl Plan {
                 transfer_ns,
                 producer: Process::producer(route.channel),
                 consumer: Process::consumer(route.channel),
+                periodic: !matches!(route.channel, Channel::EStop { .. }),
             });
         }
         let cycles = (duration_s * t.rate_hz).round();
@@ -167,7 +180,7 @@ impl Plan {
         }
         let per_cycle = record_bytes_per_cycle(
             topology.actuators.len(),
-            channels.iter().map(|c| c.hops.len()),
+            channels.iter().filter(|c| c.periodic).map(|c| c.hops.len()),
         );
         let bytes = cycles * per_cycle as f64;
         if bytes > MAX_RECORD_BYTES as f64 {
@@ -309,8 +322,12 @@ impl Plan {
     }
 
     /// The predicted latency of channel `c`, s.
+    /// The static model's latency of channel `c`; 0 for an e-stop, which no cycle carries.
     pub fn predicted_latency(&self, c: usize) -> f64 {
-        seconds(self.predicted.messages[c].latency_ns())
+        self.predicted
+            .messages
+            .get(c)
+            .map_or(0.0, |m| seconds(m.latency_ns()))
     }
 
     // Service names: one publish-subscribe service per link (both directions' traffic
@@ -357,6 +374,8 @@ pub enum Process {
     Stream,
     Collect,
     Adapt,
+    /// An actuator's safety monitor: it sends and listens for e-stops.
+    Monitor,
     /// The forwarding process of the link direction into its node (a [`Plan::dirs`] index).
     Forward(usize),
 }
@@ -369,6 +388,7 @@ impl Process {
             Channel::Torque(_) | Channel::HostLog | Channel::ToAdaptation => Process::Control,
             Channel::HostReference => Process::Stream,
             Channel::Estimates => Process::Adapt,
+            Channel::EStop { .. } => Process::Monitor,
         }
     }
 
@@ -379,6 +399,7 @@ impl Process {
             Channel::Torque(_) => Process::Driver,
             Channel::HostLog => Process::Collect,
             Channel::ToAdaptation => Process::Adapt,
+            Channel::EStop { .. } => Process::Monitor,
         }
     }
 
@@ -390,6 +411,7 @@ impl Process {
             Process::Stream => 3,
             Process::Collect => 4,
             Process::Adapt => 5,
+            Process::Monitor => 6,
             Process::Forward(d) => 1000 + d as u32,
         }
     }
@@ -402,6 +424,7 @@ impl Process {
             3 => Process::Stream,
             4 => Process::Collect,
             5 => Process::Adapt,
+            6 => Process::Monitor,
             c if c >= 1000 && ((c - 1000) as usize) < plan.dirs.len() => {
                 Process::Forward((c - 1000) as usize)
             }
@@ -418,6 +441,7 @@ impl Process {
             Process::Stream => "stream".into(),
             Process::Collect => "collect".into(),
             Process::Adapt => "adapt".into(),
+            Process::Monitor => "monitor".into(),
             Process::Forward(d) => format!("forward({})", plan.dir_label(d)),
         }
     }

@@ -123,8 +123,15 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
         return Err("no /tracking_error messages: is this an xpdcs run log?".to_string());
     }
     let end = end.ok_or_else(|| "no /run/end record: the run did not complete (its cycles are still readable with any MCAP viewer)".to_string())?;
-    if end.apply_s.len() != names.len() || end.saturated_commands.len() != names.len() {
-        return Err("/run/end: one delay and one saturation count per joint expected".to_string());
+    let per_joint = [
+        end.apply_s.len(),
+        end.saturated_commands.len(),
+        end.stale_states.len(),
+    ];
+    if per_joint.iter().any(|&n| n != names.len()) {
+        return Err(
+            "/run/end: one delay, saturation and stale count per joint expected".to_string(),
+        );
     }
     let pacing = get("pacing")?;
     jitter.sort_unstable();
@@ -153,6 +160,7 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
                 apply_delay_p50_s: end.apply_s[j][1],
                 apply_delay_max_s: end.apply_s[j][2],
                 saturated_commands: end.saturated_commands[j],
+                stale_states: end.stale_states[j],
             })
             .collect(),
         channels,

@@ -51,7 +51,9 @@ pub fn plan(
     duration_s: f64,
     logging: bool,
 ) -> Result<Arc<Plan>, RunError> {
-    let mut plan = Plan::new(topology, &workload(experiment), duration_s)?.with_logging(logging);
+    let estop = experiment.safety.estop;
+    let mut plan =
+        Plan::new(topology, &workload(experiment), duration_s, estop)?.with_logging(logging);
     let src = xpdcs_toml::Source {
         path: &experiment.source,
         text: &experiment.text,

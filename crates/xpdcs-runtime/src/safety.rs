@@ -1,12 +1,16 @@
-//! The actuator's safety monitor: the `[safety]` table of an experiment, resolved against
-//! the robot, and the events the monitor records.
+//! The actuator's safety monitor and the controller's policy for a missing input: the
+//! `[safety]` table of an experiment, resolved against the robot, and the events the
+//! monitor records.
 //!
 //! ```toml
 //! [safety]
 //! limits = "urdf"            # urdf (default): effort saturates, position/velocity safe-stop | off
 //! watchdog_periods = 4       # a command older than this many periods trips the watchdog; 0: off
 //! on_watchdog = "brake"      # hold | zero | brake
+//! missing_state = "wait"     # the controller: wait | last | extrapolate | skip
+//! state_timeout_periods = 2  # how long it waits for a cycle's inputs before that policy
 //! max_error_rad = 10.0       # a tracking error beyond this is a diverged run
+//! estop = true               # a safe stop sends an e-stop to every other actuator
 //! ```
 //!
 //! `brake` is dynamic braking: the drive shorts its motor, and the link feels
@@ -50,6 +54,29 @@ impl WatchdogAction {
     }
 }
 
+/// What the controller does when a cycle's inputs have not all come `state_timeout_periods`
+/// after it began to wait for them (a lost, late or crashed sender).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum MissingState {
+    /// Wait for them: the occam process as written, no timeout.
+    #[default]
+    Wait,
+    /// Compute with the last state (and reference, estimates) received.
+    Last,
+    /// Compute with the last state moved on to the cycle's tick by its velocity.
+    Extrapolate,
+    /// Compute nothing this cycle: the motors hold their commands.
+    Skip,
+}
+
+pub const STATE_TIMEOUT_PERIODS: Bound = Bound::new(
+    0.01,
+    1e5,
+    "periods",
+    "how long from the start of its inputs the controller waits for a cycle's states",
+);
+
 pub const WATCHDOG_PERIODS: Bound = Bound::new(
     0.0,
     1e5,
@@ -72,7 +99,11 @@ pub struct SafetyTable {
     pub watchdog_periods: Option<Spanned<f64>>,
     #[serde(default)]
     pub on_watchdog: WatchdogAction,
+    #[serde(default)]
+    pub missing_state: MissingState,
+    pub state_timeout_periods: Option<Spanned<f64>>,
     pub max_error_rad: Option<Spanned<f64>>,
+    pub estop: Option<bool>,
 }
 
 /// One joint's limits as the monitor enforces them (infinite where there is none).
@@ -112,7 +143,11 @@ pub struct Safety {
     /// 0: off.
     pub watchdog_periods: f64,
     pub on_watchdog: WatchdogAction,
+    pub missing_state: MissingState,
+    pub state_timeout_periods: f64,
     pub max_error_rad: f64,
+    /// The actuators have e-stop channels to each other (`Channel::EStop`).
+    pub estop: bool,
 }
 
 impl Safety {
@@ -123,7 +158,10 @@ impl Safety {
             enforce_limits: false,
             watchdog_periods: 0.0,
             on_watchdog: WatchdogAction::Brake,
+            missing_state: MissingState::Wait,
+            state_timeout_periods: 2.0,
             max_error_rad: f64::INFINITY,
+            estop: false,
         }
     }
 
@@ -169,7 +207,15 @@ impl Safety {
                 0.0,
             )?,
             on_watchdog: t.on_watchdog,
+            missing_state: t.missing_state,
+            state_timeout_periods: value(
+                "state_timeout_periods",
+                &t.state_timeout_periods,
+                &STATE_TIMEOUT_PERIODS,
+                2.0,
+            )?,
             max_error_rad: value("max_error_rad", &t.max_error_rad, &MAX_ERROR_RAD, 10.0)?,
+            estop: t.estop.unwrap_or(true),
         })
     }
 
@@ -190,15 +236,18 @@ pub enum SafetyEvent {
     VelocityLimit,
     /// A command that is not a finite number (a corrupted packet).
     InvalidCommand,
+    /// Another actuator's monitor stopped its joint and sent an e-stop.
+    EStop,
 }
 
 impl SafetyEvent {
-    pub const ALL: [SafetyEvent; 5] = [
+    pub const ALL: [SafetyEvent; 6] = [
         SafetyEvent::Watchdog,
         SafetyEvent::CommandResumed,
         SafetyEvent::PositionLimit,
         SafetyEvent::VelocityLimit,
         SafetyEvent::InvalidCommand,
+        SafetyEvent::EStop,
     ];
 
     pub fn as_str(self) -> &'static str {
@@ -208,6 +257,7 @@ impl SafetyEvent {
             SafetyEvent::PositionLimit => "position-limit",
             SafetyEvent::VelocityLimit => "velocity-limit",
             SafetyEvent::InvalidCommand => "invalid-command",
+            SafetyEvent::EStop => "e-stop",
         }
     }
 }

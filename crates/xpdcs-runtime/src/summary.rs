@@ -28,6 +28,9 @@ pub struct JointSummary {
     pub apply_delay_max_s: f64,
     /// Commands the actuator's monitor saturated at the URDF's effort limit.
     pub saturated_commands: u64,
+    /// Cycles the controller computed (or skipped) without this joint's state, by its
+    /// `[safety] missing_state` policy.
+    pub stale_states: u64,
 }
 
 /// One logical channel. Also the `/net/latency` record of a run log, field for field.
@@ -39,7 +42,8 @@ pub struct ChannelSummary {
     pub messages: u64,
     pub overwritten: u64,
     /// Latency from the sender's output to the receiver's input, s: the static model's
-    /// one-cycle prediction, and the emulation's distribution (virtual time).
+    /// one-cycle prediction (0 for an e-stop, which no cycle carries), and the emulation's
+    /// distribution (virtual time).
     pub predicted_s: f64,
     pub emulated_p50_s: f64,
     pub emulated_p99_s: f64,
@@ -128,8 +132,10 @@ pub struct RunEnd {
     pub deadlock: Option<Deadlock>,
     /// Per joint: the predicted, median and largest delay from sample to application, s.
     pub apply_s: Vec<[f64; 3]>,
-    /// Per joint: commands saturated at the effort limit.
+    /// Per joint: commands saturated at the effort limit, and states the controller's
+    /// policy stood in for.
     pub saturated_commands: Vec<u64>,
+    pub stale_states: Vec<u64>,
     pub outcome: Outcome,
     pub faults: Vec<FaultRecord>,
     pub safety: Vec<SafetyRecord>,
@@ -345,6 +351,7 @@ impl Summary {
         let n = plan.dof();
         let (mut used, mut skipped) = (vec![0u64; n], 0u64);
         let mut saturated = vec![0u64; n];
+        let mut stale = vec![0u64; n];
         let mut struck = vec![0u64; plan.faults.len()];
         let mut safety: Vec<(u64, usize, SafetyRecord)> = Vec::new();
         for (lp, f) in p.finals {
@@ -389,6 +396,7 @@ impl Summary {
                     }
                     Stat::Sampler { skipped: k, .. } => skipped += k,
                     Stat::Used { joint, samples } => used[joint] = samples,
+                    Stat::Stale { joint, samples } => stale[joint] += samples,
                     Stat::Fault { fault, affected } => struck[fault] += affected,
                     Stat::Saturated { joint, commands } => saturated[joint] += commands,
                     Stat::Safety {
@@ -412,6 +420,13 @@ impl Summary {
                 }
             }
         }
+        // E-stop channels are listed only if one was sent.
+        let mut index = 0;
+        channels.retain(|c| {
+            let keep = plan.channels[index].periodic || c.messages > 0;
+            index += 1;
+            keep
+        });
         let record = p.record;
         let ticks = (record.true_q.len() / n.max(1)) as u64;
         let unused = used.iter().map(|u| ticks.saturating_sub(*u)).sum();
@@ -432,6 +447,7 @@ impl Summary {
                     apply_delay_p50_s: s(p50),
                     apply_delay_max_s: s(max),
                     saturated_commands: saturated[j],
+                    stale_states: stale[j],
                 }
             })
             .collect();
@@ -518,6 +534,7 @@ impl Summary {
             trajectory_fnv1a: self.trajectory_fnv1a.clone(),
             deadlock: self.deadlock.clone(),
             saturated_commands: self.joints.iter().map(|j| j.saturated_commands).collect(),
+            stale_states: self.joints.iter().map(|j| j.stale_states).collect(),
             outcome: self.outcome,
             faults: self.faults.clone(),
             safety: self.safety.clone(),
@@ -646,9 +663,10 @@ impl Summary {
             let _ = writeln!(s, "DEADLOCK: {}", d.describe());
         }
         let saturated: u64 = self.joints.iter().map(|j| j.saturated_commands).sum();
+        let stale: u64 = self.joints.iter().map(|j| j.stale_states).sum();
         let _ = writeln!(
             s,
-            "outcome: {}; {saturated} commands saturated at the URDF's effort limits",
+            "outcome: {}; {saturated} commands saturated at the URDF's effort limits; {stale} states missing when the controller's timeout ran out",
             self.outcome.as_str()
         );
         for f in &self.faults {

@@ -23,6 +23,8 @@
 //! [protocol]
 //! exchange = "par"     # par | seq
 //! channel = "sync"     # sync | buffered | latest
+//! checksum = false     # true: every message carries a CRC-16 (2 bytes more on the wire),
+//!                      # and its receiver discards one that arrives corrupted
 //! ```
 
 use std::collections::BTreeMap;
@@ -133,6 +135,8 @@ impl ChannelPolicy {
 pub struct Protocol {
     pub exchange: Exchange,
     pub channel: ChannelPolicy,
+    /// An application-level CRC-16 in every message ([`crate::timing::CHECKSUM_BYTES`]).
+    pub checksum: bool,
 }
 
 /// Which joint an actuator drives: a chain index or a URDF joint name.
@@ -329,6 +333,8 @@ struct ProtocolFile {
     #[serde(default = "default_channel")]
     channel: Spanned<ChannelName>,
     depth: Option<Spanned<usize>>,
+    #[serde(default)]
+    checksum: bool,
 }
 
 fn default_channel() -> Spanned<ChannelName> {
@@ -341,6 +347,7 @@ impl Default for ProtocolFile {
             exchange: Exchange::Par,
             channel: default_channel(),
             depth: None,
+            checksum: false,
         }
     }
 }
@@ -652,6 +659,7 @@ impl Validator<'_> {
         Ok(Protocol {
             exchange: p.exchange,
             channel,
+            checksum: p.checksum,
         })
     }
 

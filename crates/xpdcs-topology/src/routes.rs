@@ -23,6 +23,9 @@ pub enum Channel {
     ToAdaptation,
     /// New parameter estimates, adaptation node to controller.
     Estimates,
+    /// An e-stop from joint `from`'s actuator to joint `to`'s: its safety monitor stopped
+    /// its joint. Not part of a cycle: sent at most once per run.
+    EStop { from: usize, to: usize },
 }
 
 impl Channel {
@@ -35,6 +38,7 @@ impl Channel {
             Channel::HostLog => "host_log".into(),
             Channel::ToAdaptation => "to_adaptation".into(),
             Channel::Estimates => "estimates".into(),
+            Channel::EStop { from, to } => format!("estop{from}_{to}"),
         }
     }
 }
@@ -143,6 +147,28 @@ impl BoundTopology {
         if let Some(adapt) = t.adaptation() {
             out.push((Channel::ToAdaptation, ctrl, adapt));
             out.push((Channel::Estimates, adapt, ctrl));
+        }
+        out
+    }
+
+    /// The actuators' e-stop channels, every actuator to every other, in a fixed order. A
+    /// monitor sends on them only when it stops its joint, so the one-cycle model
+    /// (`cycle_timing`) leaves them out; the emulator routes them like any channel.
+    pub fn estop_routes(&self) -> Vec<Route> {
+        let acts = &self.actuators;
+        let mut out = Vec::new();
+        for (from, &a) in acts.iter().enumerate() {
+            for (to, &b) in acts.iter().enumerate() {
+                if from != to {
+                    out.push(Route {
+                        channel: Channel::EStop { from, to },
+                        from: a,
+                        to: b,
+                        hops: shortest_path(&self.topology, a, b)
+                            .expect("validated: the network is connected"),
+                    });
+                }
+            }
         }
         out
     }

@@ -47,6 +47,9 @@ pub const BITS_PER_BYTE: f64 = 13.0;
 /// Values travel as 32-bit floats, as on the paper's T800s.
 pub const FLOAT_BYTES: usize = 4;
 
+/// The application-level checksum of `[protocol] checksum = true`: a CRC-16 per message.
+pub const CHECKSUM_BYTES: usize = 2;
+
 /// What the control law costs, for the compute-time model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Workload {
@@ -71,12 +74,13 @@ impl Workload {
             Channel::HostLog => 4 * n,       // q, qd, tau, e
             Channel::ToAdaptation => 5 * n,  // q, qd and the reference
             Channel::Estimates => self.estimate_values.max(1),
+            Channel::EStop { .. } => 1, // the joint that stopped
         }
     }
 
-    /// Bytes of one message on `channel`.
-    pub fn message_bytes(&self, channel: Channel) -> usize {
-        FLOAT_BYTES * self.message_values(channel)
+    /// Bytes of one message on `channel`, with a checksum or without.
+    pub fn message_bytes(&self, channel: Channel, checksum: bool) -> usize {
+        FLOAT_BYTES * self.message_values(channel) + if checksum { CHECKSUM_BYTES } else { 0 }
     }
 
     /// Flops the controller node computes per cycle (the adaptation moves off it when the
@@ -307,7 +311,7 @@ impl BoundTopology {
             .iter()
             .map(|(c, _, _)| MessageTiming {
                 channel: *c,
-                bytes: workload.message_bytes(*c),
+                bytes: workload.message_bytes(*c, t.protocol.checksum),
                 sent_ns: NEVER,
                 arrived_ns: NEVER,
                 delivered_ns: NEVER,
@@ -605,7 +609,7 @@ impl Sim<'_> {
                     self.compute(now, node);
                 }
             }
-            Channel::HostLog | Channel::Estimates => {}
+            Channel::HostLog | Channel::Estimates | Channel::EStop { .. } => {}
         }
     }
 

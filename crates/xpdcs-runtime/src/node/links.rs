@@ -47,6 +47,8 @@ pub(crate) struct Msg {
     owner: Process,
     /// A link-down fault has held it (counted once).
     held: bool,
+    /// A link fault flipped a bit of it.
+    corrupt: bool,
 }
 
 /// What link faults do to one transfer.
@@ -54,7 +56,7 @@ pub(crate) struct Msg {
 struct Strike {
     lost: bool,
     delay_ns: Ns,
-    /// (value, bit) to flip.
+    /// (value, bit of its 32-bit wire form) to flip.
     corrupt: Option<(usize, u32)>,
 }
 
@@ -170,11 +172,13 @@ impl Links {
             .channels
             .iter()
             .map(|c| {
+                // An e-stop carries one message at most.
+                let records = if c.periodic { cycles } else { 1 };
                 (c.to == id).then(|| Endpoint {
                     waiting: None,
                     buffer: VecDeque::with_capacity(depth.min(1024) + 1),
-                    emulated: Vec::with_capacity(cycles),
-                    host: Vec::with_capacity(cycles),
+                    emulated: Vec::with_capacity(records),
+                    host: Vec::with_capacity(records),
                     delivered: 0,
                     overwritten: 0,
                 })
@@ -188,7 +192,11 @@ impl Links {
                 if dir.to != id {
                     return Vec::new();
                 }
-                let crossings = plan.channels.iter().filter(|c| c.dirs.contains(&d)).count();
+                let crossings = plan
+                    .channels
+                    .iter()
+                    .filter(|c| c.periodic && c.dirs.contains(&d))
+                    .count();
                 Vec::with_capacity(cycles * crossings)
             })
             .collect();
@@ -234,6 +242,7 @@ impl Links {
             offered: 0,
             owner: Process::Control,
             held: false,
+            corrupt: false,
         });
         self.msgs.len() - 1
     }
@@ -298,6 +307,8 @@ impl Links {
                 m.host_hop[d.hops - 1] = u32::try_from(hop_wall).unwrap_or(u32::MAX);
                 m.parts_got = 0;
                 m.len = c.values;
+                m.held = false;
+                m.corrupt = d.corrupt;
                 self.host_in[c.dirs[d.hops - 1]].push(hop_wall);
                 *assembling = Some(slot);
                 slot
@@ -405,6 +416,9 @@ impl Links {
                 continue;
             };
             let c = &plan.channels[ch];
+            if !c.periodic {
+                continue; // a monitor listening for an e-stop is idle, not stuck
+            }
             let last = c.dirs.len() - 1;
             let (node, sender) = if last == 0 {
                 (c.from, c.producer)
@@ -447,6 +461,7 @@ impl<S: Service> Core<S> {
         m.hop = 0;
         m.owner = process;
         m.held = false;
+        m.corrupt = false;
         m.values[..values.len()].copy_from_slice(values);
         m.len = values.len();
         let ns = self.cpu_model.startup_ns();
@@ -531,8 +546,11 @@ impl<S: Service> Core<S> {
             self.links.blocked_ns += now - self.links.msgs[slot].offered;
         }
         if let Some((value, bit)) = strike.corrupt {
-            let v = &mut self.links.msgs[slot].values[value];
-            *v = f64::from_bits(v.to_bits() ^ (1u64 << bit));
+            // Values cross the link as 32-bit floats (FLOAT_BYTES): one of those bits flips.
+            let m = &mut self.links.msgs[slot];
+            let wire = (m.values[value] as f32).to_bits() ^ (1u32 << bit);
+            m.values[value] = f64::from(f32::from_bits(wire));
+            m.corrupt = true;
         }
         if strike.lost {
             // The receiving interface discards it: nothing reaches the receiver, and the
@@ -572,6 +590,7 @@ impl<S: Service> Core<S> {
             host_hop: m.host_hop,
             len: 0,
             values: [0.0; MAX_VALUES],
+            corrupt: m.corrupt,
         };
         let to = lp_of(plan.dirs[dir].to);
         for part in 0..c.parts {
@@ -633,10 +652,10 @@ impl<S: Service> Core<S> {
                     true
                 }
                 FaultKind::LinkCorrupt if draw < fault.spec.probability => {
-                    // Which bit of which value: the draw's own digits.
+                    // Which bit of which value: further draws of the same event.
                     let pick = fault.uniform(channel, seq, hop ^ 0x5a5a);
                     let value = ((pick * len as f64) as usize).min(len.saturating_sub(1));
-                    let bit = (fault.uniform(channel, seq, hop ^ 0xa5a5) * 64.0) as u32 % 64;
+                    let bit = (fault.uniform(channel, seq, hop ^ 0xa5a5) * 32.0) as u32 % 32;
                     strike.corrupt = Some((value, bit));
                     true
                 }
@@ -712,6 +731,15 @@ impl<S: Service> Core<S> {
     pub(super) fn received(&mut self, slot: usize) -> Result<(), RunError> {
         let channel = self.links.msgs[slot].channel;
         let policy = self.links.policy;
+        if self.links.msgs[slot].corrupt && self.plan.topology.topology.protocol.checksum {
+            // Its checksum fails: the receiver drops it and waits on, so the credit it
+            // used is given again (a buffer slot, or the rendezvous of a waiting input).
+            self.links.free(slot);
+            return match policy {
+                ChannelPolicy::Latest => Ok(()),
+                _ => self.give_credit(channel),
+            };
+        }
         let e = self.links.endpoints[channel]
             .as_mut()
             .expect("a channel that ends here");

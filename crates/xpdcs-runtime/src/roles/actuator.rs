@@ -15,10 +15,15 @@
 //!         drive (saturate (tau))    -- apply_ns; the motor holds tau from then
 //!       tim ? AFTER last + watchdog -- no fresh command: hold, zero or brake
 //!         act (on.watchdog)
+//!   ALT i = 0 FOR n - 1             -- monitor
+//!     estop.in[i] ? joint           -- another joint stopped: stop this one
+//!       brake ()
 //! ```
 //!
-//! A safe stop brakes the joint for the rest of the run and ignores every later command;
-//! a watchdog action lasts until the next command (`crate::safety`).
+//! A safe stop (a limit, or an e-stop) brakes the joint for the rest of the run and ignores
+//! every later command; a joint that stops on a limit sends an e-stop to every other
+//! actuator (`PAR i: estop.out[i] ! joint`). A watchdog action lasts until the next command
+//! (`crate::safety`).
 
 use iceoryx2::prelude::Service;
 use xpdcs_topology::cpu::Priority;
@@ -76,6 +81,19 @@ pub struct Actuator {
     records_dropped: u64,
     /// The plan's sensor faults of this joint, and a stuck encoder's reading per fault.
     sensor_faults: Vec<(usize, Option<(f64, f64)>)>,
+    /// E-stop channels to and from every other actuator (none with `estop = false`).
+    estop_out: Vec<usize>,
+    estop_in: Vec<usize>,
+}
+
+/// The plan's e-stop channels whose (from, to) joints satisfy `wanted`.
+fn estops(plan: &Plan, wanted: impl Fn(usize, usize) -> bool) -> Vec<usize> {
+    (0..plan.channels.len())
+        .filter(|&c| match plan.channels[c].channel {
+            Channel::EStop { from, to } => wanted(from, to),
+            _ => false,
+        })
+        .collect()
 }
 
 impl Actuator {
@@ -104,12 +122,17 @@ impl Actuator {
                 .filter(|&f| plan.faults[f].target == Target::Joint(joint))
                 .map(|f| (f, None))
                 .collect(),
+            estop_out: estops(plan, |from, _| from == joint),
+            estop_in: estops(plan, |_, to| to == joint),
         })
     }
 
     pub fn start<S: Service>(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
         core.timer(0, Timer::Sampler(0));
         self.arm_watchdog(core, 0);
+        for &c in &self.estop_in {
+            core.input(Process::Monitor, c)?;
+        }
         core.input(Process::Driver, self.torque)
     }
 
@@ -133,11 +156,21 @@ impl Actuator {
                 self.check_limits(core, q, qd)?;
                 core.output(Process::Sampler, self.state, k, &[q, qd])
             }
+            Callback::Output(c) if c != self.state => Ok(()), // an e-stop went out
             Callback::Output(_) => {
                 let (next, skipped) = next_tick(&core.plan, core.now(), self.sampling);
                 self.skipped += skipped;
                 // Set even past the run's end: a process waiting on a timer is not blocked.
                 core.timer(core.plan.clock.tick_ns(next), Timer::Sampler(next));
+                Ok(())
+            }
+            Callback::Input(c, slot) if c != self.torque => {
+                let from = core.values(slot)[0];
+                if self.mode != Mode::Stopped {
+                    self.mode = Mode::Stopped;
+                    self.record(core.now(), SafetyEvent::EStop, SafetyAction::SafeStop, from);
+                    self.brake(core)?;
+                }
                 Ok(())
             }
             Callback::Input(_, slot) => {
@@ -247,7 +280,12 @@ impl Actuator {
         };
         self.mode = Mode::Stopped;
         self.record(core.now(), event, SafetyAction::SafeStop, value);
-        self.brake(core)
+        self.brake(core)?;
+        let k = self.sampling;
+        for i in 0..self.estop_out.len() {
+            core.output(Process::Monitor, self.estop_out[i], k, &[self.joint as f64])?;
+        }
+        Ok(())
     }
 
     /// The encoder's reading under this joint's sensor faults at tick `k`.

@@ -18,7 +18,13 @@
 //! ```
 //!
 //! With `exchange = "seq"` each PAR of inputs and of outputs is a SEQ in the same order
-//! (estimates first among the inputs). The law uses the reference of its newest sample's
+//! (estimates first among the inputs).
+//!
+//! With `[safety] missing_state` other than `wait`, the inputs are an ALT with a timer:
+//! `state_timeout_periods` after they began, the cycle goes on without what has not come,
+//! using the last values (`last`), the last state moved on by its velocity
+//! (`extrapolate`), or computing nothing (`skip`). An input left waiting stays executed:
+//! its message, when it comes, is taken, and counts as the next cycle's. The law uses the reference of its newest sample's
 //! tick (the host's, when there is a host), and integrates ANLCT over the ticks since its
 //! last evaluation, so a controller that falls behind still adapts at the right rate.
 
@@ -29,11 +35,13 @@ use xpdcs_control::{ControlInput, Controller, LawKind, Reference, Setpoint};
 use xpdcs_topology::cpu::Priority;
 use xpdcs_topology::{Channel, Exchange};
 
-use super::{RoleJob, channel};
+use super::{RoleJob, Timer, channel};
 use crate::error::RunError;
 use crate::node::{Callback, Core};
 use crate::packet::Stat;
 use crate::plan::{Plan, Process};
+use crate::safety::MissingState;
+use xpdcs_topology::Ns;
 
 #[derive(Debug)]
 pub struct Control {
@@ -65,6 +73,17 @@ pub struct Control {
     law_tick: u64,
     last_tick: Option<u64>,
     used: Vec<u64>,
+    policy: MissingState,
+    timeout_ns: Ns,
+    /// Between the start of a cycle's inputs and its law: taking inputs.
+    gathering: bool,
+    /// Per channel: an input executed and not yet taken; a message taken while the
+    /// controller was busy, which is the next cycle's.
+    pending: Vec<bool>,
+    early: Vec<bool>,
+    /// Per joint: this cycle's state came; states the policy stood in for.
+    fresh: Vec<bool>,
+    stale: Vec<u64>,
 }
 
 /// ANLCT's integration step for a law evaluated at `tick` after one at `last`: the ticks
@@ -120,6 +139,13 @@ impl Control {
             law_tick: 0,
             last_tick: None,
             used: vec![0; n],
+            policy: plan.safety.missing_state,
+            timeout_ns: (plan.safety.state_timeout_periods * plan.clock.period_ns()).round() as Ns,
+            gathering: false,
+            pending: vec![false; plan.channels.len()],
+            early: vec![false; plan.channels.len()],
+            fresh: vec![false; n],
+            stale: vec![0; n],
             reference: reference.clone(),
             law,
         })
@@ -130,19 +156,52 @@ impl Control {
     }
 
     fn begin_inputs<S: Service>(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
+        self.gathering = true;
+        self.fresh.fill(false);
         self.missing.clear();
-        if self.cycle > 0 {
-            self.missing.extend(self.estimates_in);
+        let estimates = if self.cycle > 0 {
+            self.estimates_in
+        } else {
+            None
+        };
+        let wanted = estimates
+            .into_iter()
+            .chain(self.states.iter().copied())
+            .chain(self.host_reference);
+        for c in wanted {
+            if std::mem::take(&mut self.early[c]) {
+                // Taken while the last cycle was busy: this cycle's already.
+                if let Some(j) = self.states.iter().position(|&s| s == c) {
+                    self.fresh[j] = true;
+                }
+            } else {
+                self.missing.push(c);
+            }
         }
-        self.missing.extend(&self.states);
-        self.missing.extend(self.host_reference);
+        if self.missing.is_empty() {
+            return self.compute(core);
+        }
+        if self.policy != MissingState::Wait {
+            core.timer(
+                core.now() + self.timeout_ns,
+                Timer::InputTimeout(self.cycle),
+            );
+        }
         if self.seq {
-            return core.input(Process::Control, self.missing[0]);
+            return self.input(self.missing[0], core);
         }
         for i in 0..self.missing.len() {
-            core.input(Process::Control, self.missing[i])?;
+            self.input(self.missing[i], core)?;
         }
         Ok(())
+    }
+
+    /// Execute an input on `c`, unless one is still waiting there from an earlier cycle.
+    fn input<S: Service>(&mut self, c: usize, core: &mut Core<S>) -> Result<(), RunError> {
+        if std::mem::replace(&mut self.pending[c], true) {
+            return Ok(());
+        }
+        core.input(Process::Control, c)
     }
 
     pub fn on<S: Service>(&mut self, cb: Callback, core: &mut Core<S>) -> Result<(), RunError> {
@@ -171,6 +230,7 @@ impl Control {
                 }
                 Ok(())
             }
+            Callback::Timer(Timer::InputTimeout(cycle)) => self.timed_out(cycle, core),
             other => Err(RunError::actor(format!("the controller got {other:?}"))),
         }
     }
@@ -181,15 +241,22 @@ impl Control {
         slot: usize,
         core: &mut Core<S>,
     ) -> Result<(), RunError> {
+        self.pending[c] = false;
         let v = core.values(slot);
         if let Some(j) = self.states.iter().position(|&s| s == c) {
             self.q[j] = v[0];
             self.qd[j] = v[1];
             self.ticks[j] = core.tick_of(slot);
+            self.fresh[j] = true;
         } else if Some(c) == self.host_reference {
             self.host_values.copy_from_slice(v);
         } else if Some(c) == self.estimates_in {
             self.law.set_estimates(v);
+        }
+        if !self.gathering {
+            // Late for its cycle, which went on without it: the next one's.
+            self.early[c] = true;
+            return Ok(());
         }
         if let Some(i) = self.missing.iter().position(|&m| m == c) {
             self.missing.remove(i);
@@ -198,16 +265,47 @@ impl Control {
             return self.compute(core);
         }
         if self.seq {
-            return core.input(Process::Control, self.missing[0]);
+            return self.input(self.missing[0], core);
         }
         Ok(())
     }
 
+    /// The inputs of `cycle` have waited `state_timeout_periods`: go on without what has
+    /// not come, as the policy says.
+    fn timed_out<S: Service>(&mut self, cycle: u64, core: &mut Core<S>) -> Result<(), RunError> {
+        if cycle != self.cycle || !self.gathering {
+            return Ok(()); // that cycle completed in time
+        }
+        for j in 0..self.fresh.len() {
+            if !self.fresh[j] {
+                self.stale[j] += 1;
+            }
+        }
+        self.missing.clear();
+        if self.policy == MissingState::Skip {
+            // No law, no commands: the motors hold theirs.
+            self.gathering = false;
+            self.cycle += 1;
+            return self.begin_inputs(core);
+        }
+        self.compute(core)
+    }
+
     fn compute<S: Service>(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
+        self.gathering = false;
         let plan = core.plan.clone();
-        let tick = self.ticks.iter().copied().max().unwrap_or(0);
-        for u in &mut self.used {
-            *u += 1;
+        let tick = self.law_tick_now();
+        for (u, fresh) in self.used.iter_mut().zip(&self.fresh) {
+            *u += u64::from(*fresh);
+        }
+        if self.policy == MissingState::Extrapolate {
+            for j in 0..self.q.len() {
+                if !self.fresh[j] {
+                    let ahead = tick.saturating_sub(self.ticks[j]) as f64 * plan.period();
+                    self.q[j] += self.qd[j] * ahead;
+                    self.ticks[j] = tick;
+                }
+            }
         }
         let n = self.q.len();
         if self.host_reference.is_some() {
@@ -252,6 +350,20 @@ impl Control {
         core.compute(Priority::Low, ns, RoleJob::Compute)
     }
 
+    /// The tick the law computes for: its newest sample's; when no state of this cycle has
+    /// come (a timed-out cycle), the one after the last law's.
+    fn law_tick_now(&self) -> u64 {
+        let newest = (0..self.ticks.len())
+            .filter(|&j| self.fresh[j])
+            .map(|j| self.ticks[j])
+            .max();
+        match (newest, self.last_tick) {
+            (Some(t), _) => t,
+            (None, Some(last)) => last + 1,
+            (None, None) => 0,
+        }
+    }
+
     fn outputs<S: Service>(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
         if !self.computed || self.adapting {
             return Ok(());
@@ -289,10 +401,16 @@ impl Control {
     }
 
     pub fn stats(&self) -> Vec<Stat> {
-        self.used
+        let used = self
+            .used
             .iter()
             .enumerate()
-            .map(|(joint, &samples)| Stat::Used { joint, samples })
-            .collect()
+            .map(|(joint, &samples)| Stat::Used { joint, samples });
+        let stale = self
+            .stale
+            .iter()
+            .enumerate()
+            .map(|(joint, &samples)| Stat::Stale { joint, samples });
+        used.chain(stale).collect()
     }
 }

@@ -44,6 +44,8 @@ pub enum Timer {
     Stream(u64),
     /// An actuator's command watchdog.
     Watchdog,
+    /// The controller's wait for the inputs of this cycle is over.
+    InputTimeout(u64),
 }
 
 /// One transputer's processes.

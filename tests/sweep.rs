@@ -54,7 +54,7 @@ fn a_short_sweep_writes_its_table_and_figures() {
     for row in &rows {
         assert_eq!(row.len(), header.len());
         assert_eq!((row[3], row[4], row[5]), ("star", "", "5"));
-        assert_eq!(&row[row.len() - 2..], ["ok", ""]);
+        assert_eq!(&row[row.len() - 2..], ["completed", ""]);
     }
     let elbow_rms = header.iter().position(|c| *c == "elbow_rms").unwrap();
     let rms = |law: &str| -> f64 {
@@ -208,7 +208,7 @@ fn a_signal_stops_the_whole_sweep_and_keeps_the_finished_cells() {
     let rows: Vec<&str> = csv.lines().skip(1).collect();
     assert_eq!(rows.len(), 12, "every cell has a row: {csv}");
     assert!(
-        rows.iter().any(|r| r.contains(",failed,")),
+        rows.iter().any(|r| r.contains(",interrupted,")),
         "cells stopped or never started are rows that say so: {csv}"
     );
     std::fs::remove_dir_all(&dir).ok();

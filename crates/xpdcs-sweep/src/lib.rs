@@ -10,7 +10,7 @@ pub mod table;
 use std::path::{Path, PathBuf};
 
 pub use grid::{Cell, Grid, Overrides};
-pub use runner::{CellResult, SweepOptions};
+pub use runner::{CellFailure, CellOutcome, CellResult, SweepOptions};
 
 /// A file-name part: letters, digits and dots; any other run of characters becomes one '-'.
 pub fn slug(text: &str) -> String {
@@ -104,7 +104,7 @@ fn file_name(prefix: &str, group: &str) -> String {
 /// Write `results.csv`, `results.md` and the figures into `dir`; returns the files.
 pub fn write_outputs(
     grid: &Grid,
-    results: &[Result<CellResult, String>],
+    results: &[CellOutcome],
     dir: &Path,
 ) -> Result<Vec<PathBuf>, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;

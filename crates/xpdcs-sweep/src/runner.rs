@@ -20,6 +20,31 @@ pub const TRACE_POINTS: usize = 4000;
 pub const RAW_TRACE_MAX_S: f64 = 20.0;
 pub const ENVELOPE_WINDOW_S: f64 = 2.0;
 
+/// How a cell ended: its result, or why it has none.
+pub type CellOutcome = Result<CellResult, CellFailure>;
+
+/// A cell without a result: how it ended (diverged, interrupted, failed) and the message.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellFailure {
+    pub outcome: xpdcs_runtime::Outcome,
+    pub message: String,
+}
+
+impl std::fmt::Display for CellFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl CellFailure {
+    fn failed(message: String) -> CellFailure {
+        CellFailure {
+            outcome: xpdcs_runtime::Outcome::Failed,
+            message,
+        }
+    }
+}
+
 /// What one cell produced.
 #[derive(Debug, Clone)]
 pub struct CellResult {
@@ -54,7 +79,7 @@ pub fn log_name(index: usize, cell: &Cell) -> String {
     format!("{index:02}-{}.mcap", crate::slug(&cell.label()))
 }
 
-fn run_cell(cell: &Cell, log: Option<PathBuf>, progress: Progress) -> Result<CellResult, String> {
+fn run_cell(cell: &Cell, log: Option<PathBuf>, progress: Progress) -> CellOutcome {
     let options = RunOptions {
         isolation: IsolationMode::Inline,
         pacing: Pacing::Fast,
@@ -64,8 +89,13 @@ fn run_cell(cell: &Cell, log: Option<PathBuf>, progress: Progress) -> Result<Cel
         stall: xpdcs_runtime::DEFAULT_STALL,
         progress: Some(progress),
     };
-    let outcome = xpdcs_runtime::run(cell.bound.clone(), &cell.experiment, options)
-        .map_err(|e| e.to_string())?;
+    let outcome =
+        xpdcs_runtime::run(cell.bound.clone(), &cell.experiment, options).map_err(|e| {
+            CellFailure {
+                outcome: xpdcs_runtime::Outcome::of_error(&e),
+                message: e.to_string(),
+            }
+        })?;
     // The error trace, from the plant's true positions and the reference at each sample.
     let n = cell.experiment.robot.dof();
     let cycles = outcome.record.true_q.len() / n.max(1);
@@ -133,15 +163,15 @@ fn run_cell(cell: &Cell, log: Option<PathBuf>, progress: Progress) -> Result<Cel
 pub const NOT_RUN: &str = "not run: the sweep was interrupted by a signal";
 
 /// A cell run so that nothing in it takes the sweep down: its panic is its failure.
-fn isolated(cell: &Cell, log: Option<PathBuf>, progress: Progress) -> Result<CellResult, String> {
+fn isolated(cell: &Cell, log: Option<PathBuf>, progress: Progress) -> CellOutcome {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         run_cell(cell, log, progress)
     }))
     .unwrap_or_else(|payload| {
-        Err(format!(
+        Err(CellFailure::failed(format!(
             "the cell panicked: {}",
             xpdcs_runtime::panic_message(payload.as_ref())
-        ))
+        )))
     })
 }
 
@@ -152,11 +182,10 @@ pub fn run(
     grid: &Grid,
     options: &SweepOptions,
     progress: &[Progress],
-    on_done: impl Fn(usize, &Result<CellResult, String>, f64) + Sync,
-) -> Vec<Result<CellResult, String>> {
+    on_done: impl Fn(usize, &CellOutcome, f64) + Sync,
+) -> Vec<CellOutcome> {
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<CellResult, String>>>> =
-        Mutex::new(vec![None; grid.cells.len()]);
+    let results: Mutex<Vec<Option<CellOutcome>>> = Mutex::new(vec![None; grid.cells.len()]);
     let jobs = options.jobs.clamp(1, grid.cells.len().max(1));
     std::thread::scope(|s| {
         for _ in 0..jobs {
@@ -182,6 +211,13 @@ pub fn run(
         .into_inner()
         .expect("workers are done")
         .into_iter()
-        .map(|r| r.unwrap_or_else(|| Err(NOT_RUN.to_string())))
+        .map(|r| {
+            r.unwrap_or_else(|| {
+                Err(CellFailure {
+                    outcome: xpdcs_runtime::Outcome::Interrupted,
+                    message: NOT_RUN.to_string(),
+                })
+            })
+        })
         .collect()
 }

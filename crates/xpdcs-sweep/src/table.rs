@@ -4,13 +4,13 @@
 use std::fmt::Write as _;
 
 use crate::grid::Grid;
-use crate::runner::CellResult;
+use crate::runner::CellOutcome;
 
 /// One row per cell: its coordinates, then per joint L2 (eq. 11 as printed), RMS, max |e|
 /// and the RMS of the run's second half, late commands, modeled slack, the trajectory
-/// fingerprint, and the cell's outcome (`ok` or `failed`) with its message. A failed cell's
-/// numbers are empty.
-pub fn csv(grid: &Grid, results: &[Result<CellResult, String>]) -> String {
+/// fingerprint, and the cell's outcome (`completed`, `safe-stop`, `deadlock`, or without
+/// numbers `diverged`, `interrupted`, `failed`) with its message.
+pub fn csv(grid: &Grid, results: &[CellOutcome]) -> String {
     let mut s = String::from("cell,law,omega,topology,variant,duration_s");
     for j in &grid.joint_names {
         let _ = write!(s, ",{j}_l2_paper,{j}_rms,{j}_max_abs,{j}_rms_settled");
@@ -22,15 +22,20 @@ pub fn csv(grid: &Grid, results: &[Result<CellResult, String>]) -> String {
             "{i},{},{},{},{},{}",
             cell.law_name(),
             cell.omega.map_or(String::new(), |w| w.to_string()),
-            cell.topology,
-            cell.variant.clone().unwrap_or_default(),
+            field(&cell.topology),
+            field(&cell.variant.clone().unwrap_or_default()),
             cell.duration_s
         );
         let r = match result {
             Ok(r) => r,
-            Err(message) => {
+            Err(failure) => {
                 let empty = ",".repeat(4 * grid.joint_names.len() + 3);
-                let _ = writeln!(s, "{empty},failed,{}", quoted(message));
+                let _ = writeln!(
+                    s,
+                    "{empty},{},{}",
+                    failure.outcome.as_str(),
+                    quoted(&failure.message)
+                );
                 continue;
             }
         };
@@ -48,11 +53,22 @@ pub fn csv(grid: &Grid, results: &[Result<CellResult, String>]) -> String {
             .map_or(String::new(), |v| format!("{v:e}"));
         let _ = writeln!(
             s,
-            ",{},{slack},{},ok,",
-            r.summary.late_commands, r.summary.trajectory_fnv1a
+            ",{},{slack},{},{},",
+            r.summary.late_commands,
+            r.summary.trajectory_fnv1a,
+            r.summary.outcome.as_str()
         );
     }
     s
+}
+
+/// A name as a CSV field: as it is, or quoted if it holds a comma, a quote or a line break.
+fn field(text: &str) -> String {
+    if text.contains([',', '"', '\n', '\r']) {
+        quoted(text)
+    } else {
+        text.to_string()
+    }
 }
 
 /// A CSV field in quotes, its quotes doubled (RFC 4180); line breaks become spaces.
@@ -64,7 +80,7 @@ fn quoted(text: &str) -> String {
 }
 
 /// The same cells as a Markdown table, the paper's link 0 and link 1 first.
-pub fn markdown(grid: &Grid, results: &[Result<CellResult, String>]) -> String {
+pub fn markdown(grid: &Grid, results: &[CellOutcome]) -> String {
     let first = [grid.link0, grid.link1];
     let mut order: Vec<usize> = first.to_vec();
     order.dedup();
@@ -116,7 +132,12 @@ pub fn markdown(grid: &Grid, results: &[Result<CellResult, String>]) -> String {
                 let _ = writeln!(s, " {} |", r.summary.late_commands);
             }
             Err(e) => {
-                let _ = writeln!(s, " failed: {} |", e.replace('|', "/"));
+                let _ = writeln!(
+                    s,
+                    " {}: {} |",
+                    e.outcome.as_str(),
+                    e.message.replace('|', "/")
+                );
             }
         }
     }

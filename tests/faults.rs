@@ -217,6 +217,13 @@ fn a_crashed_controller_ends_in_a_braked_arm_at_rest() {
         assert_eq!(a.len(), 1, "{a:?}");
         assert_eq!((a[0].0.as_str(), a[0].1.as_str()), ("watchdog", "brake"));
     }
+    // The log alone gives the same outcome, faults and monitor actions.
+    let report = xpdcs(&["report", log.to_str().unwrap(), "--json"]);
+    assert!(report.status.success(), "{}", stderr(&report));
+    let report: serde_json::Value = serde_json::from_slice(&report.stdout).unwrap();
+    for field in ["outcome", "faults", "safety"] {
+        assert_eq!(report[field], summary[field], "{field}");
+    }
     let bytes = std::fs::read(&log).unwrap();
     std::fs::remove_file(&log).ok();
     let stream = mcap::MessageStream::new(&bytes).unwrap();

@@ -68,6 +68,11 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if cfg!(debug_assertions) && matches!(cli.command, Command::Run(_) | Command::Sweep(_)) {
+        eprintln!(
+            "warning: this xpdcs is a debug build: runs are about 100x slower and realtime pacing overruns nearly every cycle; use `cargo run --release` or `cargo install --path .`"
+        );
+    }
     let result = match cli.command {
         Command::Model(args) => commands::model::run(&args),
         Command::Check(args) => commands::check::run(&args),

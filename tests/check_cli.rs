@@ -17,7 +17,13 @@ fn shipped_topologies_pass_and_print_the_budget() {
         "puma-tree",
     ] {
         let path = format!("topologies/{file}.toml");
-        let out = xpdcs(&["check", &path]);
+        // The split controller runs only ANLCT, whose adaptation its second node computes.
+        let law: &[&str] = if file == "split-controller" {
+            &["--law", "anlct"]
+        } else {
+            &[]
+        };
+        let out = xpdcs(&[&["check", path.as_str()], law].concat());
         let text = String::from_utf8_lossy(&out.stdout);
         assert!(
             out.status.success(),
@@ -32,6 +38,33 @@ fn shipped_topologies_pass_and_print_the_budget() {
         ] {
             assert!(text.contains(needle), "{path} lacks '{needle}':\n{text}");
         }
+    }
+}
+
+/// `check` and `run` agree on the law without --config, and on a topology that needs one.
+#[test]
+fn check_times_the_law_run_would_run() {
+    let out = xpdcs(&["check", "topologies/star.toml", "--json"]);
+    assert!(out.status.success());
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        doc["law"], "pd",
+        "configs/fig4.toml's law, as `run` without --config"
+    );
+    for command in ["check", "run"] {
+        let out = xpdcs(&[
+            command,
+            "topologies/split-controller.toml",
+            "--duration",
+            "0.01",
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{command}: {err}");
+        assert!(err.contains("use --law anlct"), "{command}: {err}");
+        assert!(
+            out.stdout.is_empty() && !err.contains("running"),
+            "{command}: {err}"
+        );
     }
 }
 

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::xpdcs;
+use common::{stderr, xpdcs};
 
 #[test]
 fn the_default_run_is_figure_4_on_the_star() {
@@ -153,4 +153,48 @@ fn bad_input_exits_2() {
             "{args:?}: {err}"
         );
     }
+}
+
+/// One vocabulary: `--law` on every command (`--controller`, `--laws` as aliases), a
+/// robot whose joints are not the config's said first, a topology's short name answered.
+#[test]
+fn the_law_is_chosen_alike_and_mistakes_get_hints() {
+    let law_of = |args: &[&str]| {
+        let out = xpdcs(args);
+        assert!(out.status.success(), "{args:?}: {}", stderr(&out));
+        let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        doc["law"].as_str().unwrap().to_string()
+    };
+    let run = [
+        "run",
+        "topologies/star.toml",
+        "--duration",
+        "0.01",
+        "--json",
+    ];
+    assert_eq!(law_of(&run), "pd", "the config's law by default");
+    assert_eq!(law_of(&[&run[..], &["--law", "nlct"]].concat()), "nlct");
+    assert_eq!(
+        law_of(&[&run[..], &["--controller", "anlct"]].concat()),
+        "anlct"
+    );
+    let check = ["check", "topologies/star.toml", "--json"];
+    assert_eq!(law_of(&check), "pd", "check times what run runs");
+    assert_eq!(law_of(&[&check[..], &["--law", "anlct"]].concat()), "anlct");
+    let robot = xpdcs(&[
+        "run",
+        "topologies/star.toml",
+        "--robot",
+        "configs/robots/puma560.urdf",
+    ]);
+    assert_eq!(robot.status.code(), Some(2));
+    assert!(
+        stderr(&robot).contains("has the joints waist, shoulder")
+            && stderr(&robot).contains("written for elbow, shoulder"),
+        "{}",
+        stderr(&robot)
+    );
+    let short = xpdcs(&["run", "star"]);
+    assert_eq!(short.status.code(), Some(2));
+    assert!(stderr(&short).contains("did you mean topologies/star.toml?"));
 }

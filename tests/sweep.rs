@@ -86,7 +86,56 @@ fn a_short_sweep_writes_its_table_and_figures() {
         sweep(&dir.join("b"), "1"),
         "a sweep depends on nothing but its file"
     );
+    // A sweep replaces its output directory whole: nothing of an earlier one stays.
+    std::fs::write(dir.join("b/stale.svg"), "from an earlier sweep").unwrap();
+    sweep(&dir.join("b"), "2");
+    assert!(!dir.join("b/stale.svg").exists());
+    // A directory that holds no sweep's results is the user's: refused before any cell runs.
+    std::fs::create_dir_all(dir.join("mine")).unwrap();
+    std::fs::write(dir.join("mine/notes.txt"), "keep me").unwrap();
+    let refused = xpdcs(&[
+        "sweep",
+        "configs/fig5.toml",
+        "--duration",
+        "1",
+        "--out",
+        dir.join("mine").to_str().unwrap(),
+    ]);
+    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
+    assert!(stderr(&refused).contains("holds no sweep's results.csv"));
+    assert!(dir.join("mine/notes.txt").exists());
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A grid narrowed on the command line never writes over the whole grid's results.
+#[test]
+fn a_narrowed_sweep_gets_a_directory_of_its_own() {
+    let work = std::env::temp_dir().join(format!("xpdcs-sweep-narrow-{}", std::process::id()));
+    std::fs::create_dir_all(&work).unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    let config = std::fs::read_to_string("configs/fig4.toml")
+        .unwrap()
+        .replace(
+            "robots/gmf_a500.urdf",
+            &format!("{root}/configs/robots/gmf_a500.urdf"),
+        )
+        .replace(
+            "laws = [",
+            &format!("topologies = [\"{root}/topologies/star.toml\"]\nlaws = ["),
+        );
+    std::fs::write(work.join("fig4.toml"), config).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_xpdcs"))
+        .args(["sweep", "fig4.toml", "--law", "pd", "--duration", "0.5"])
+        .current_dir(&work)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(
+        work.join("sweeps/fig4-law-pd-duration-0.5/results.csv")
+            .is_file()
+    );
+    assert!(!work.join("sweeps/fig4").exists());
+    std::fs::remove_dir_all(&work).ok();
 }
 
 #[test]
@@ -204,7 +253,14 @@ fn a_signal_stops_the_whole_sweep_and_keeps_the_finished_cells() {
         stopped < std::time::Duration::from_secs(5),
         "the sweep took {stopped:?} to stop"
     );
-    let csv = std::fs::read_to_string(dir.join("results.csv")).unwrap();
+    // The finished cells go beside the output directory, which an interrupted sweep leaves.
+    let beside = dir.with_file_name(format!(
+        "{}.interrupted",
+        dir.file_name().unwrap().to_string_lossy()
+    ));
+    assert!(err.contains(&beside.display().to_string()), "{err}");
+    let csv = std::fs::read_to_string(beside.join("results.csv")).unwrap();
+    std::fs::remove_dir_all(&beside).ok();
     let rows: Vec<&str> = csv.lines().skip(1).collect();
     assert_eq!(rows.len(), 12, "every cell has a row: {csv}");
     assert!(

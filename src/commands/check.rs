@@ -28,7 +28,8 @@ pub struct CheckArgs {
     #[arg(long)]
     pub robot: Option<PathBuf>,
     /// The control law whose operation count sets the controller's compute time [default:
-    /// the experiment's law with --config, nlct without].
+    /// the experiment's law, as for `run`: of --config, or of run's default configs/fig4.toml
+    /// for a two-joint topology without --robot; nlct for any other robot].
     #[arg(long, value_enum)]
     pub law: Option<LawArg>,
     /// Also validate an experiment on this topology exactly as `run --config` does at its
@@ -43,8 +44,20 @@ pub struct CheckArgs {
     pub json: bool,
 }
 
-/// The shipped robot for a joint count, looked up from the working directory and from the
-/// topology's own folder (so `check` works from anywhere in a checkout).
+/// A shipped file by its path in the repository, looked up from the working directory and
+/// from the topology's own checkout (so `check` works from anywhere in one).
+fn shipped(relative: &Path, topology: &Path) -> Option<PathBuf> {
+    let beside = topology
+        .parent()
+        .and_then(Path::parent)
+        .map(|root| root.join(relative));
+    [Some(relative.to_path_buf()), beside]
+        .into_iter()
+        .flatten()
+        .find(|p| p.exists())
+}
+
+/// The shipped robot for a joint count.
 pub fn default_robot(joints: usize, topology: &Path) -> Result<PathBuf, CliError> {
     let file = xpdcs_runtime::config::default_robot_file(joints).ok_or_else(|| {
         CliError::Input(format!(
@@ -52,20 +65,12 @@ pub fn default_robot(joints: usize, topology: &Path) -> Result<PathBuf, CliError
         ))
     })?;
     let relative = Path::new("configs/robots").join(file);
-    let beside = topology
-        .parent()
-        .and_then(Path::parent)
-        .map(|root| root.join(&relative));
-    [Some(relative.clone()), beside]
-        .into_iter()
-        .flatten()
-        .find(|p| p.exists())
-        .ok_or_else(|| {
-            CliError::Input(format!(
-                "cannot find {}; pass --robot FILE.urdf",
-                relative.display()
-            ))
-        })
+    shipped(&relative, topology).ok_or_else(|| {
+        CliError::Input(format!(
+            "cannot find {}; pass --robot FILE.urdf",
+            relative.display()
+        ))
+    })
 }
 
 /// What a law costs on `robot`, for the timing model.
@@ -100,11 +105,19 @@ pub fn run(args: &CheckArgs) -> Result<(), CliError> {
     if let Some(config) = &args.config {
         return with_experiment(args, config);
     }
-    let law = args.law.unwrap_or(LawArg::Nlct);
+    super::run::missing_topology_hint(&args.topology)?;
     let topology = Topology::load(&args.topology).map_err(|e| CliError::Input(e.to_string()))?;
     let joints = topology
         .joints
         .unwrap_or_else(|| topology.with_role(xpdcs_topology::Role::Actuator).count());
+    // What `run` would run on this topology without --config, checked as it would be.
+    if args.robot.is_none()
+        && joints == 2
+        && let Some(config) = shipped(Path::new(super::run::DEFAULT_CONFIG), &args.topology)
+    {
+        return with_experiment(args, &config);
+    }
+    let law = args.law.unwrap_or(LawArg::Nlct);
     let robot_path = match &args.robot {
         Some(p) => p.clone(),
         None => default_robot(joints, &args.topology)?,

@@ -36,9 +36,10 @@ pub struct RunArgs {
     /// paper's figure 4 experiment on the GMF A-500.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Replace the config's control law (its gains stay: the paper compares at equal gains).
-    #[arg(long, value_enum)]
-    pub controller: Option<LawArg>,
+    /// Replace the config's control law (its gains stay: the paper compares laws at equal
+    /// gains) [default: the config's law].
+    #[arg(long, value_enum, visible_alias = "controller")]
+    pub law: Option<LawArg>,
     /// Simulated seconds (default: the config's duration_s).
     #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
@@ -67,7 +68,7 @@ pub struct RunArgs {
 /// The range of `--stall-timeout`, s.
 const STALL_TIMEOUT_S: std::ops::RangeInclusive<f64> = 0.1..=3600.0;
 
-const DEFAULT_CONFIG: &str = "configs/fig4.toml";
+pub const DEFAULT_CONFIG: &str = "configs/fig4.toml";
 
 /// This binary as `xpdcs node` with the arguments that rebuild this run's experiment.
 fn launcher(args: &RunArgs, config: &Path) -> Result<xpdcs_runtime::Launcher, CliError> {
@@ -93,9 +94,9 @@ fn launcher(args: &RunArgs, config: &Path) -> Result<xpdcs_runtime::Launcher, Cl
         // Every transputer's plan must agree on whether the controller reports to the log.
         node.push("--logging".into());
     }
-    if let Some(l) = args.controller {
+    if let Some(l) = args.law {
         node.extend([
-            "--controller".into(),
+            "--law".into(),
             l.to_possible_value()
                 .expect("every law has a name")
                 .get_name()
@@ -120,7 +121,7 @@ pub struct NodeArgs {
     #[arg(long)]
     pub robot: Option<PathBuf>,
     #[arg(long, value_enum)]
-    pub controller: Option<LawArg>,
+    pub law: Option<LawArg>,
     /// The transputer to run (a node name of the topology).
     #[arg(long)]
     pub node: String,
@@ -140,7 +141,7 @@ pub fn node(args: &NodeArgs) -> Result<(), CliError> {
         &args.topology,
         &args.config,
         args.robot.as_deref(),
-        args.controller,
+        args.law,
     )?;
     let id = bound.topology.node_id(&args.node).ok_or_else(|| {
         CliError::Input(format!(
@@ -178,6 +179,7 @@ pub fn load(
     robot: Option<&Path>,
     law: Option<LawArg>,
 ) -> Result<(Experiment, BoundTopology), CliError> {
+    missing_topology_hint(topology)?;
     let experiment = Experiment::load(config, robot, law.map(law_name))
         .map_err(|e| CliError::Input(e.to_string()))?;
     let topology = Topology::load(topology).map_err(|e| CliError::Input(e.to_string()))?;
@@ -186,6 +188,25 @@ pub fn load(
         .bind(&names)
         .map_err(|e| CliError::Input(e.to_string()))?;
     Ok((experiment, bound))
+}
+
+/// A topology named without its folder or extension (`run star`): say which file exists.
+pub fn missing_topology_hint(topology: &Path) -> Result<(), CliError> {
+    if topology.exists() {
+        return Ok(());
+    }
+    let name = topology
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned());
+    let shipped = name.map(|n| Path::new("topologies").join(format!("{n}.toml")));
+    match shipped.filter(|p| p.is_file()) {
+        Some(p) => Err(CliError::Input(format!(
+            "{}: no such file\n  hint: did you mean {}?",
+            topology.display(),
+            p.display()
+        ))),
+        None => Ok(()), // the loader's own error says what is missing
+    }
 }
 
 /// `--duration` within the bound of an experiment's `duration_s`.
@@ -231,12 +252,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             STALL_TIMEOUT_S.end()
         )));
     }
-    let (experiment, bound) = load(
-        &args.topology,
-        &config,
-        args.robot.as_deref(),
-        args.controller,
-    )?;
+    let (experiment, bound) = load(&args.topology, &config, args.robot.as_deref(), args.law)?;
     if let Some(out) = &args.out {
         super::check_output(
             "--out",

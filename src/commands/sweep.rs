@@ -21,8 +21,13 @@ pub struct SweepArgs {
     #[arg(long, value_name = "N")]
     pub jobs: Option<usize>,
     /// Only these laws, instead of the file's sweep.laws (e.g. pd,nlct).
-    #[arg(long, value_delimiter = ',', value_name = "LAWS")]
-    pub laws: Option<Vec<LawArg>>,
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "LAWS",
+        visible_alias = "laws"
+    )]
+    pub law: Option<Vec<LawArg>>,
     /// Only these omegas (rad/s), instead of the file's sweep.omega (e.g. 2,8).
     #[arg(
         long,
@@ -64,36 +69,34 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
     }
     let overrides = Overrides {
         laws: args
-            .laws
+            .law
             .as_ref()
             .map(|l| l.iter().map(|a| super::run::law_name(*a)).collect()),
         omega: args.omega.clone(),
         duration_s: args.duration,
     };
     let grid = Grid::load(&args.config, &overrides).map_err(|e| CliError::Input(e.to_string()))?;
-    let out = args.out.clone().unwrap_or_else(|| {
-        let stem = args
-            .config
-            .file_stem()
-            .map_or("sweep".into(), |s| s.to_string_lossy().into_owned());
-        PathBuf::from("sweeps").join(stem)
-    });
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| default_out(&args.config, &overrides));
     let jobs = args
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .max(1);
     // The output directory before any cell runs: finding it unusable after an hour of cells
-    // would lose them.
-    if out.exists() && !out.is_dir() {
-        return Err(CliError::Input(format!(
-            "--out {}: exists and is not a directory; name a directory for the results",
-            out.display()
-        )));
-    }
-    let logs = args.logs.then(|| out.join("logs"));
-    for dir in [Some(&out), logs.as_ref()].into_iter().flatten() {
+    // would lose them. Cells are written to a staging directory beside it, which replaces
+    // it whole once the sweep is done: it never mixes two sweeps' files.
+    replaceable(&out)?;
+    let staging = staging_dir(&out, "partial");
+    let logs = args.logs.then(|| staging.join("logs"));
+    for dir in [Some(&staging), logs.as_ref()].into_iter().flatten() {
         std::fs::create_dir_all(dir).map_err(|e| {
-            CliError::Input(format!("--out {}: cannot create it: {e}", dir.display()))
+            CliError::Input(format!(
+                "--out {}: cannot create {}: {e}",
+                out.display(),
+                dir.display()
+            ))
         })?;
     }
     let simulated: f64 = grid.cells.iter().map(|c| c.duration_s).sum();
@@ -138,7 +141,23 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
         })
     });
     let wall = started.elapsed().as_secs_f64();
-    let files = xpdcs_sweep::write_outputs(&grid, &results, &out).map_err(CliError::Run)?;
+    let interrupted = xpdcs_runtime::termination_requested();
+    // An interrupted sweep's cells go beside the results, which stay as they were.
+    let target = if interrupted {
+        staging_dir(&out, "interrupted")
+    } else {
+        out.clone()
+    };
+    let files = xpdcs_sweep::write_outputs(&grid, &results, &staging)
+        .and_then(|files| replace(&staging, &target).map(|()| files))
+        .map_err(|e| {
+            let _ = std::fs::remove_dir_all(&staging);
+            CliError::Run(e)
+        })?;
+    let files: Vec<PathBuf> = files
+        .iter()
+        .map(|f| target.join(f.strip_prefix(&staging).unwrap_or(f)))
+        .collect();
     print!("{}", xpdcs_sweep::table::markdown(&grid, &results));
     println!(
         "\n{total} cells, {simulated:.0} simulated s in {wall:.1} s wall ({:.1} simulated s per wall s) on {jobs} threads",
@@ -147,10 +166,12 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
     for f in files {
         println!("wrote {}", f.display());
     }
-    if xpdcs_runtime::termination_requested() {
+    if interrupted {
         let finished = results.iter().filter(|r| r.is_ok()).count();
         return Err(CliError::Run(format!(
-            "interrupted by a signal: {finished} of {total} cells finished, and their results are written"
+            "interrupted by a signal: {finished} of {total} cells finished; their results are in {} ({} is unchanged)",
+            target.display(),
+            out.display()
         )));
     }
     let failed: Vec<String> = grid
@@ -168,4 +189,73 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
             failed.join("\n  ")
         )))
     }
+}
+
+/// `sweeps/<config name>`, or for a grid narrowed on the command line a directory named
+/// after the narrowing (`sweeps/fig5-law-pd-omega-2-duration-2`), so that it never
+/// replaces the whole grid's results.
+fn default_out(config: &std::path::Path, o: &Overrides) -> PathBuf {
+    let mut name = config
+        .file_stem()
+        .map_or("sweep".into(), |s| s.to_string_lossy().into_owned());
+    if let Some(laws) = &o.laws {
+        let laws: Vec<&str> = laws
+            .iter()
+            .map(|l| xpdcs_control::LawKind::from(*l).as_str())
+            .collect();
+        name.push_str(&format!("-law-{}", laws.join("-")));
+    }
+    if let Some(omega) = &o.omega {
+        let w: Vec<String> = omega.iter().map(|w| xpdcs_toml::readable(*w)).collect();
+        name.push_str(&format!("-omega-{}", w.join("-")));
+    }
+    if let Some(d) = o.duration_s {
+        name.push_str(&format!("-duration-{}", xpdcs_toml::readable(d)));
+    }
+    PathBuf::from("sweeps").join(name)
+}
+
+/// A directory beside `out` for this sweep's files: `.<name>.<what>-<pid>` while it is
+/// written, `<name>.interrupted` for the cells of an interrupted sweep.
+fn staging_dir(out: &std::path::Path, what: &str) -> PathBuf {
+    let name = out
+        .file_name()
+        .map_or("sweep".into(), |n| n.to_string_lossy().into_owned());
+    let file = if what == "interrupted" {
+        format!("{name}.interrupted")
+    } else {
+        format!(".{name}.{what}-{}", std::process::id())
+    };
+    out.parent().unwrap_or(std::path::Path::new(".")).join(file)
+}
+
+/// `out` may be replaced: it does not exist, or it is an empty directory or a sweep's
+/// results (it holds `results.csv`). Anything else is the user's, and is refused.
+fn replaceable(out: &std::path::Path) -> Result<(), CliError> {
+    if !out.exists() {
+        return Ok(());
+    }
+    let refuse = |why: &str| {
+        Err(CliError::Input(format!(
+            "--out {}: {why}; a sweep replaces its output directory whole, so name a new one or a previous sweep's",
+            out.display()
+        )))
+    };
+    if !out.is_dir() {
+        return refuse("exists and is not a directory");
+    }
+    let empty = std::fs::read_dir(out).is_ok_and(|mut d| d.next().is_none());
+    if empty || out.join("results.csv").is_file() {
+        Ok(())
+    } else {
+        refuse("is a directory that holds no sweep's results.csv")
+    }
+}
+
+/// Put the finished `staging` directory in place of `target`, removing what was there.
+fn replace(staging: &std::path::Path, target: &std::path::Path) -> Result<(), String> {
+    if target.exists() {
+        std::fs::remove_dir_all(target).map_err(|e| format!("{}: {e}", target.display()))?;
+    }
+    std::fs::rename(staging, target).map_err(|e| format!("{}: {e}", target.display()))
 }

@@ -419,7 +419,7 @@ impl ControllerConfig {
     pub fn build(&self, src: &Source, robot: &Robot) -> Result<Controller, ConfigError> {
         let gains = self.gains(src, robot)?;
         let model = self.model(src, robot)?;
-        // Checked whatever the law: `--controller anlct` or a sweep's laws may use them.
+        // Checked whatever the law: `--law anlct` or a sweep's laws may use them.
         let a = &self.adaptation;
         let adaptation = Adaptation {
             gamma_m: src.within("controller.adaptation.gamma_m", &a.gamma_m, &ADAPTATION)?,

@@ -483,6 +483,26 @@ impl Experiment {
                 "robot is a URDF path relative to this file",
             )
         })?;
+        // A robot given on the command line whose joints are not the file's: say that first,
+        // rather than the first joint without gains.
+        if let Some(path) = robot_override {
+            let written: Vec<&str> = cfg.controller.gains.keys().map(String::as_str).collect();
+            let mut joints: Vec<&str> = robot.joint_names().collect();
+            joints.sort_unstable();
+            if written != joints {
+                return Err(src.error(
+                    None,
+                    "",
+                    format!(
+                        "--robot {} has the joints {}, but this experiment is written for {}",
+                        path.display(),
+                        robot.joint_names().collect::<Vec<_>>().join(", "),
+                        written.join(", ")
+                    ),
+                    "--robot replaces the arm of an experiment written for the same joint names; give a config for that robot with --config",
+                ));
+            }
+        }
         let duration_s = match &cfg.duration_s {
             Some(d) => src.within("duration_s", d, &DURATION_S)?,
             None => 10.0,

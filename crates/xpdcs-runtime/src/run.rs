@@ -62,7 +62,7 @@ pub fn plan(
     plan.safety = experiment.safety.clone();
     if plan.split() && experiment.controller.kind() != LawKind::Anlct {
         return Err(RunError::input(format!(
-            "{}: a split controller's adaptation node runs ANLCT's update, but this run's law is {}: use --controller anlct",
+            "{}: a split controller's adaptation node runs ANLCT's update, but this run's law is {}: use --law anlct",
             plan.topology.topology.source.display(),
             experiment.controller.kind().as_str()
         )));

@@ -101,7 +101,7 @@ impl Control {
         if split {
             if law.kind() != LawKind::Anlct {
                 return Err(RunError::input(format!(
-                    "a split controller's adaptation node runs ANLCT's update, but this run's law is {}: use --controller anlct",
+                    "a split controller's adaptation node runs ANLCT's update, but this run's law is {}: use --law anlct",
                     law.kind().as_str()
                 )));
             }

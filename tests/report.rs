@@ -88,3 +88,38 @@ fn what_is_not_a_finished_run_log_exits_2() {
         std::fs::remove_file(f).ok();
     }
 }
+
+/// `report --plot` draws a quick look at one run: error, torques and latency.
+#[test]
+fn report_plots_a_run() {
+    let log = std::env::temp_dir().join(format!("xpdcs-report-plot-{}.mcap", std::process::id()));
+    star_log(&log, "0.5");
+    let dir = std::env::temp_dir().join(format!("xpdcs-report-plot-{}", std::process::id()));
+    let out = xpdcs(&[
+        "report",
+        log.to_str().unwrap(),
+        "--plot",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for (file, labels) in [
+        (
+            "tracking-error.svg",
+            &["shoulder", "elbow", "|position error| (rad)"][..],
+        ),
+        ("torques.svg", &["shoulder commanded", "elbow applied"][..]),
+        ("latency.svg", &["state0", "torque1", "latency (us)"][..]),
+    ] {
+        let svg = std::fs::read_to_string(dir.join(file)).unwrap();
+        assert!(svg.starts_with("<svg") || svg.contains("<svg"), "{file}");
+        for l in labels {
+            assert!(svg.contains(l), "{file} lacks {l}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+    std::fs::remove_file(&log).ok();
+}

@@ -16,4 +16,4 @@ pub mod reference;
 
 pub use laws::{Adaptation, ControlInput, Controller, Gains, InitialEstimate, LawKind};
 pub use norms::ErrorNorms;
-pub use reference::{Reference, Setpoint};
+pub use reference::{PAPER_FIG5_ALPHA, Reference, Setpoint};

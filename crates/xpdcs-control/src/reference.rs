@@ -4,6 +4,9 @@
 //! moves are quintic polynomials. Joints are given by name in configs and resolved to chain
 //! indices once, so sampling at the control rate is a loop over a fixed array.
 
+/// Eq. 14's ratio of link 0's frequency to link 1's.
+pub const PAPER_FIG5_ALPHA: f64 = 0.789;
+
 /// One term `amplitude * sin(omega * t + phase)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sine {
@@ -124,9 +127,9 @@ impl Reference {
     }
 
     /// Figures 5-6, eq. 14-15: q_d0 = 0.125 sin(alpha omega t), q_d1 = 0.25 sin(omega t),
-    /// with the paper's alpha = 0.789.
+    /// with the paper's alpha = [`PAPER_FIG5_ALPHA`].
     pub fn paper_fig5(dof: usize, joints: PaperJoints, omega: f64) -> Self {
-        const ALPHA: f64 = 0.789;
+        const ALPHA: f64 = PAPER_FIG5_ALPHA;
         let mut r = Reference::hold(dof);
         r.joints[joints.link0] = JointReference::sine(0.125, ALPHA * omega);
         r.joints[joints.link1] = JointReference::sine(0.25, omega);

@@ -71,6 +71,24 @@ impl Varies {
         }
         parts.join(" ")
     }
+
+    /// The same in words, for a figure's title: ", paper drives, omega = 8 rad/s".
+    fn group_title(&self, cell: &Cell, with_omega: bool) -> String {
+        let mut parts = Vec::new();
+        if self.topology {
+            parts.push(format!("{} network", cell.topology));
+        }
+        if let Some(v) = &cell.variant {
+            parts.push(v.clone());
+        }
+        if self.duration {
+            parts.push(format!("{} s", cell.duration_s));
+        }
+        if with_omega && self.omega {
+            parts.push(format!("ω = {} rad/s", cell.omega.unwrap_or_default()));
+        }
+        parts.iter().map(|p| format!(", {p}")).collect()
+    }
 }
 
 /// The cells of each group, groups in order of first appearance.
@@ -141,15 +159,16 @@ pub fn write_outputs(
         let window = members
             .iter()
             .find_map(|&i| results[i].as_ref().ok().and_then(|r| r.window_s));
+        let words = varies.group_title(&grid.cells[members[0]], true);
         let (path, title, y_label) = match window {
             None => (
                 dir.join(file_name("fig4", g)),
-                format!("Link 0 ({link0}) position error vs time {g}"),
+                format!("Link 0 ({link0}) position error against time{words}"),
                 "position error (rad)".to_string(),
             ),
             Some(w) => (
                 dir.join(file_name("envelope", g)),
-                format!("Link 0 ({link0}): largest |error| per {w:.1} s {g}"),
+                format!("Link 0 ({link0}): largest |error| per {w:.2} s{words}"),
                 "max |position error| (rad)".to_string(),
             ),
         };
@@ -233,7 +252,8 @@ pub fn write_outputs(
             } else {
                 "L2 norm"
             };
-            let title = format!("{what}: link {link} ({name}) position error {f}");
+            let words = varies.group_title(in_family[0].0, false);
+            let title = format!("{what}: link {link} ({name}) position error{words}");
             plot::norm_vs_omega(&path, title.trim(), y_label, &series)?;
             written.push(path);
         }

@@ -101,20 +101,27 @@ fn run_cell(cell: &Cell, log: Option<PathBuf>, progress: Progress) -> CellOutcom
     let cycles = outcome.record.true_q.len() / n.max(1);
     let period = outcome.plan.period();
     let envelope = cycles as f64 * period > RAW_TRACE_MAX_S;
-    // Raw samples (every `step`-th) for a short run; for a long one, windows long enough
-    // to hold a peak of eq. 14-15's slowest sine at omega = 2 (half its 4 s period), so the
-    // envelope shows convergence rather than the oscillation.
+    // Raw samples (every `step`-th) for a short run; for a long one, windows of whole
+    // periods of link 0's reference, about `ENVELOPE_WINDOW_S` long, so that every window
+    // holds the same phases and the envelope shows convergence, not a beat against the
+    // oscillation.
     let step = if envelope {
         cycles
             .div_ceil(TRACE_POINTS)
-            .max((ENVELOPE_WINDOW_S / period).round() as usize)
+            .max((envelope_window_s(cell) / period).round() as usize)
     } else {
         cycles.div_ceil(TRACE_POINTS).max(1)
     };
     let mut setpoints = vec![Setpoint::default(); n];
     let mut trace_t = Vec::with_capacity(cycles / step + 1);
     let mut trace_error: Vec<Vec<f64>> = vec![Vec::with_capacity(cycles / step + 1); n];
-    for start in (0..cycles).step_by(step) {
+    // An envelope keeps whole windows only: a short last one would dip for want of peaks.
+    let windows = if envelope {
+        (cycles / step).max(1) * step
+    } else {
+        cycles
+    };
+    for start in (0..windows).step_by(step) {
         trace_t.push(start as f64 * period);
         let window = if envelope {
             start..(start + step).min(cycles)
@@ -157,6 +164,18 @@ fn run_cell(cell: &Cell, log: Option<PathBuf>, progress: Progress) -> CellOutcom
         trace_error,
         window_s: envelope.then_some(step as f64 * period),
     })
+}
+
+/// The envelope's window for `cell`: a whole number of periods of figure 5's link-0 sine
+/// (eq. 14, 2 pi / (alpha omega)) near `ENVELOPE_WINDOW_S`, or that when it has no omega.
+fn envelope_window_s(cell: &Cell) -> f64 {
+    match cell.omega {
+        Some(w) if w > 0.0 => {
+            let p = std::f64::consts::TAU / (xpdcs_control::PAPER_FIG5_ALPHA * w);
+            p * (ENVELOPE_WINDOW_S / p).round().max(1.0)
+        }
+        _ => ENVELOPE_WINDOW_S,
+    }
 }
 
 /// What a cell that never started says: a signal stopped the sweep first.

@@ -134,7 +134,8 @@ fn every_shipped_topology_is_identical_inline_in_threads_and_in_processes() {
     let mut files: Vec<String> = std::fs::read_dir("topologies")
         .unwrap()
         .map(|e| e.unwrap().path().display().to_string())
-        .filter(|p| !p.contains("puma"))
+        // The two-joint ones: the PUMA and the planar3 star have their own (tests/robots.rs).
+        .filter(|p| !p.contains("puma") && !p.contains("star3"))
         .collect();
     files.sort();
     files.push(overloaded.display().to_string());

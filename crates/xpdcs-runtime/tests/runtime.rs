@@ -469,7 +469,7 @@ fn the_split_controller_runs_anlct_and_refuses_other_laws() {
     )
     .unwrap_err();
     assert!(
-        err.is_input() && err.to_string().contains("use --controller anlct"),
+        err.is_input() && err.to_string().contains("use --law anlct"),
         "{err}"
     );
 }

@@ -12,10 +12,11 @@ use std::path::{Path, PathBuf};
 pub use grid::{Cell, Grid, Overrides};
 pub use runner::{CellFailure, CellOutcome, CellResult, SweepOptions};
 
-/// A file-name part: letters, digits and dots; any other run of characters becomes one '-'.
+/// A file-name part: letters, digits and dots; apostrophes go ("paper's" is "papers"); any
+/// other run of characters becomes one '-'.
 pub fn slug(text: &str) -> String {
     let mut out = String::new();
-    for c in text.chars() {
+    for c in text.chars().filter(|c| !matches!(c, '\'' | '\u{2019}')) {
         if c.is_ascii_alphanumeric() || c == '.' {
             out.push(c);
         } else if !out.ends_with('-') {

@@ -165,6 +165,8 @@ fn draw(
         match scale {
             Scale::Log => {
                 let (lo, hi) = decades(y0.max(f64::MIN_POSITIVE), y1.max(f64::MIN_POSITIVE));
+                // A hair beyond the decades, so that both end decades get their label.
+                let (lo, hi) = (lo * 0.98, hi * 1.02);
                 plot!(builder.build_cartesian_2d(x.clone(), (lo..hi).log_scale()));
             }
             Scale::Linear => {

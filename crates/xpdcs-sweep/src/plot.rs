@@ -196,6 +196,19 @@ fn draw(
     root.present().map_err(|e| failed(path, e))
 }
 
+/// Series given as (label, t, y) as (label, points).
+fn zipped(series: &[(String, &[f64], &[f64])]) -> Vec<(String, Vec<(f64, f64)>)> {
+    series
+        .iter()
+        .map(|(label, t, y)| {
+            (
+                label.clone(),
+                t.iter().copied().zip(y.iter().copied()).collect(),
+            )
+        })
+        .collect()
+}
+
 /// Values against time, one line per series (label, t, y). `envelope` draws positive
 /// values (largest |e| per window) on a logarithmic axis; a raw trace gets a second panel
 /// of |y| on one.
@@ -206,15 +219,7 @@ pub fn time_series(
     series: &[(String, &[f64], &[f64])],
     envelope: bool,
 ) -> Result<(), String> {
-    let points: Vec<(String, Vec<(f64, f64)>)> = series
-        .iter()
-        .map(|(label, t, y)| {
-            (
-                label.clone(),
-                t.iter().copied().zip(y.iter().copied()).collect(),
-            )
-        })
-        .collect();
+    let points = zipped(series);
     let figure = Figure {
         size: (960, if envelope { 520 } else { 720 }),
         title,
@@ -236,15 +241,7 @@ pub fn curves(
     y_label: &str,
     series: &[(String, &[f64], &[f64])],
 ) -> Result<(), String> {
-    let points: Vec<(String, Vec<(f64, f64)>)> = series
-        .iter()
-        .map(|(label, t, y)| {
-            (
-                label.clone(),
-                t.iter().copied().zip(y.iter().copied()).collect(),
-            )
-        })
-        .collect();
+    let points = zipped(series);
     let figure = Figure {
         size: (960, 520),
         title,

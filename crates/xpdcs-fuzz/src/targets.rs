@@ -248,6 +248,7 @@ pub fn exec(target: Target, input: &[u8]) -> String {
                 Ok(experiment) => {
                     let topology = match experiment.robot.dof() {
                         2 => "star",
+                        3 => "star3",
                         6 => "puma-tree",
                         _ => return "valid".into(),
                     };

@@ -24,9 +24,11 @@
 //! `state_timeout_periods` after they began, the cycle goes on without what has not come,
 //! using the last values (`last`), the last state moved on by its velocity
 //! (`extrapolate`), or computing nothing (`skip`). An input left waiting stays executed:
-//! its message, when it comes, is taken, and counts as the next cycle's. The law uses the reference of its newest sample's
-//! tick (the host's, when there is a host), and integrates ANLCT over the ticks since its
-//! last evaluation, so a controller that falls behind still adapts at the right rate.
+//! its message, when it comes, is taken, and counts as the next cycle's.
+//!
+//! The law uses the reference of its newest sample's tick (the host's, when there is a
+//! host), and integrates ANLCT over the ticks since its last evaluation, so a controller
+//! that falls behind still adapts at the right rate.
 
 use std::collections::VecDeque;
 

@@ -77,6 +77,11 @@ pub struct Control {
     used: Vec<u64>,
     policy: MissingState,
     timeout_ns: Ns,
+    /// When the inputs of this cycle stop waiting, and whether a timer is out (one at a
+    /// time, re-armed when it fires for a cycle that completed: the event queue stays small
+    /// whatever the timeout).
+    deadline: Ns,
+    timer_out: bool,
     /// Between the start of a cycle's inputs and its law: taking inputs.
     gathering: bool,
     /// Per channel: an input executed and not yet taken; a message taken while the
@@ -143,6 +148,8 @@ impl Control {
             used: vec![0; n],
             policy: plan.safety.missing_state,
             timeout_ns: (plan.safety.state_timeout_periods * plan.clock.period_ns()).round() as Ns,
+            deadline: 0,
+            timer_out: false,
             gathering: false,
             pending: vec![false; plan.channels.len()],
             early: vec![false; plan.channels.len()],
@@ -184,10 +191,8 @@ impl Control {
             return self.compute(core);
         }
         if self.policy != MissingState::Wait {
-            core.timer(
-                core.now() + self.timeout_ns,
-                Timer::InputTimeout(self.cycle),
-            );
+            self.deadline = core.now() + self.timeout_ns;
+            self.arm(core);
         }
         if self.seq {
             return self.input(self.missing[0], core);
@@ -275,8 +280,14 @@ impl Control {
     /// The inputs of `cycle` have waited `state_timeout_periods`: go on without what has
     /// not come, as the policy says.
     fn timed_out<S: Service>(&mut self, cycle: u64, core: &mut Core<S>) -> Result<(), RunError> {
-        if cycle != self.cycle || !self.gathering {
-            return Ok(()); // that cycle completed in time
+        self.timer_out = false;
+        if !self.gathering {
+            return Ok(()); // the next cycle's inputs arm it again
+        }
+        if cycle != self.cycle {
+            // That cycle completed in time; this one waits until its own deadline.
+            self.arm(core);
+            return Ok(());
         }
         for j in 0..self.fresh.len() {
             if !self.fresh[j] {
@@ -350,6 +361,15 @@ impl Control {
         let flops = plan.workload.controller_flops(plan.split());
         let ns = core.cpu_model.compute_ns(flops);
         core.compute(Priority::Low, ns, RoleJob::Compute)
+    }
+
+    /// Set the input timer for this cycle's deadline, unless one is out (it is for an
+    /// earlier deadline, and re-arms when it fires).
+    fn arm<S: Service>(&mut self, core: &mut Core<S>) {
+        if !self.timer_out {
+            self.timer_out = true;
+            core.timer(self.deadline, Timer::InputTimeout(self.cycle));
+        }
     }
 
     /// The tick the law computes for: its newest sample's; when no state of this cycle has

@@ -5,6 +5,50 @@ mod common;
 
 use common::{stderr, xpdcs};
 
+/// The CSV's columns for the two-joint arm.
+fn expected_header() -> Vec<String> {
+    let mut expected: Vec<String> = [
+        "cell",
+        "law",
+        "omega",
+        "topology",
+        "variant",
+        "rate_hz",
+        "link_mbps",
+        "channel",
+        "depth",
+        "exchange",
+        "controller_cpu",
+        "duration_s",
+    ]
+    .map(String::from)
+    .to_vec();
+    for joint in ["shoulder", "elbow"] {
+        for norm in ["l2_paper", "rms", "max_abs", "rms_settled"] {
+            expected.push(format!("{joint}_{norm}"));
+        }
+    }
+    expected.extend(
+        [
+            "predicted_slack_s",
+            "achieved_rate_hz",
+            "state_p50_s",
+            "state_p99_s",
+            "command_p50_s",
+            "command_p99_s",
+            "apply_max_s",
+            "late_commands",
+            "unused_samples",
+            "controller_cpu_busy",
+            "trajectory_fnv1a",
+            "outcome",
+            "message",
+        ]
+        .map(String::from),
+    );
+    expected
+}
+
 fn sweep(out: &std::path::Path, jobs: &str) -> String {
     let run = xpdcs(&[
         "sweep",
@@ -30,20 +74,7 @@ fn a_short_sweep_writes_its_table_and_figures() {
     let csv = sweep(&dir.join("a"), "2");
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let mut expected = vec!["cell", "law", "omega", "topology", "variant", "duration_s"];
-    for joint in ["shoulder", "elbow"] {
-        for norm in ["l2_paper", "rms", "max_abs", "rms_settled"] {
-            expected.push(Box::leak(format!("{joint}_{norm}").into_boxed_str()));
-        }
-    }
-    expected.extend([
-        "late_commands",
-        "slack_s",
-        "trajectory_fnv1a",
-        "outcome",
-        "message",
-    ]);
-    assert_eq!(header, expected);
+    assert_eq!(header, expected_header());
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     let cells: Vec<(&str, &str)> = rows.iter().map(|r| (r[1], r[2])).collect();
     assert_eq!(
@@ -53,7 +84,12 @@ fn a_short_sweep_writes_its_table_and_figures() {
     );
     for row in &rows {
         assert_eq!(row.len(), header.len());
-        assert_eq!((row[3], row[4], row[5]), ("star", "", "5"));
+        let at = |key: &str| row[header.iter().position(|c| *c == key).unwrap()];
+        assert_eq!((row[3], row[4], at("duration_s")), ("star", "", "5"));
+        assert_eq!(
+            (at("rate_hz"), at("link_mbps"), at("channel")),
+            ("800", "20", "sync")
+        );
         assert_eq!(&row[row.len() - 2..], ["completed", ""]);
     }
     let elbow_rms = header.iter().position(|c| *c == "elbow_rms").unwrap();
@@ -104,6 +140,90 @@ fn a_short_sweep_writes_its_table_and_figures() {
     assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
     assert!(stderr(&refused).contains("holds no sweep's results.csv"));
     assert!(dir.join("mine/notes.txt").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A 2 x 2 x 2 network grid (topology x rate x channel policy): every coordinate in the
+/// CSV, overload and deadlock as outcomes, equal bytes on one thread and two.
+#[test]
+fn a_network_grid_writes_its_coordinates_and_outcomes() {
+    let dir = std::env::temp_dir().join(format!("xpdcs-sweep-net-{}", std::process::id()));
+    let grid = |out: &str, jobs: &str| -> String {
+        let out = dir.join(out);
+        let run = xpdcs(&[
+            "sweep",
+            "tests/fixtures/network-grid.toml",
+            "--jobs",
+            jobs,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(run.status.success(), "{}", stderr(&run));
+        std::fs::read_to_string(out.join("results.csv")).unwrap()
+    };
+    let csv = grid("a", "2");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header, expected_header());
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 8, "2 topologies x 2 rates x 2 channels");
+    let col = |key: &str| header.iter().position(|c| *c == key).unwrap();
+    let row = |topology: &str, rate: &str, channel: &str| {
+        rows.iter()
+            .find(|r| r[3] == topology && r[col("rate_hz")] == rate && r[col("channel")] == channel)
+            .unwrap_or_else(|| panic!("no row {topology} {rate} {channel}"))
+    };
+    let number = |r: &[&str], key: &str| -> f64 { r[col(key)].parse().unwrap() };
+    for r in &rows {
+        assert_eq!(r.len(), header.len());
+        assert_eq!(r[col("controller_cpu")], "t800-20");
+    }
+    // At 800 Hz the T800 keeps up on the star: every command in its period.
+    let easy = row("star", "800", "sync");
+    assert_eq!(easy[col("outcome")], "completed");
+    assert_eq!(number(easy, "late_commands"), 0.0);
+    assert_eq!(number(easy, "achieved_rate_hz"), 800.0);
+    assert!(number(easy, "predicted_slack_s") > 0.0);
+    assert!(number(easy, "controller_cpu_busy") > 0.0);
+    assert!(number(easy, "state_p99_s") >= number(easy, "state_p50_s"));
+    // At 20 kHz it cannot: a completed run that falls behind, differently per protocol.
+    let sync = row("star", "20000", "sync");
+    let latest = row("star", "20000", "latest");
+    for r in [sync, latest] {
+        assert_eq!(r[col("outcome")], "completed");
+        assert!(number(r, "predicted_slack_s") < 0.0);
+        assert!(number(r, "achieved_rate_hz") < 20000.0);
+        assert!(number(r, "late_commands") > 0.0);
+        assert!(number(r, "unused_samples") > 0.0);
+    }
+    assert_ne!(
+        sync[col("trajectory_fnv1a")],
+        latest[col("trajectory_fnv1a")],
+        "under overload the channel policy decides which samples are used"
+    );
+    // The seq chain deadlocks over sync channels, at either rate, and runs over latest ones.
+    for rate in ["800", "20000"] {
+        assert_eq!(
+            row("chain-seq-deadlock", rate, "sync")[col("outcome")],
+            "deadlock"
+        );
+        assert_eq!(
+            row("chain-seq-deadlock", rate, "latest")[col("outcome")],
+            "completed"
+        );
+    }
+    for figure in [
+        "rate-error-NLCT.svg",
+        "achieved-rate-NLCT.svg",
+        "topologies-NLCT-800-Hz.svg",
+    ] {
+        let svg = std::fs::read_to_string(dir.join("a").join(figure)).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.contains("star sync"),
+            "{figure}"
+        );
+    }
+    assert_eq!(csv, grid("b", "1"), "one thread or two, the same bytes");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -164,6 +284,30 @@ fn sweep_files_with_mistakes_exit_2_and_say_what_to_fix() {
         (
             "negative-duration.toml",
             &["sweep.duration_s", "-1 is out of range", ":10:"][..],
+        ),
+        (
+            "unknown-cpu.toml",
+            &["sweep.node.ctrl.cpu", "unknown processor 't9000'", ":10:"][..],
+        ),
+        (
+            "unknown-node.toml",
+            &["sweep.node.controller", "its nodes: ctrl, act0, act1"][..],
+        ),
+        (
+            "depth-without-buffer.toml",
+            &["sweep.protocol.depth", "add \"buffered\"", ":11:"][..],
+        ),
+        (
+            "rate-out-of-range.toml",
+            &["sweep.rate_hz", "1e9 is out of range", "100000 Hz"][..],
+        ),
+        (
+            "variant-sets-swept-key.toml",
+            &["variant 'fast' sets link_mbps", "also varies"][..],
+        ),
+        (
+            "unknown-channel.toml",
+            &["unknown variant `fifo`", ":10:"][..],
         ),
     ] {
         let path = format!("tests/fixtures/bad-sweep/{file}");

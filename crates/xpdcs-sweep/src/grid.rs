@@ -12,9 +12,13 @@
 //! plant.drives.elbow = "fanuc-47"                # any keys of the file, merged over it
 //! ```
 //!
-//! Cells are the product topology x variant x duration x omega x law, in that order (the
-//! law varies fastest, so a table reads law by law).
+//! The network keys (`rate_hz`, `link_mbps`, `protocol.*`, `node.<name>.cpu`) override the
+//! topology per cell: see [`crate::network`].
+//!
+//! Cells are the product topology x variant x network x duration x omega x law, in that
+//! order (the law varies fastest, so a table reads law by law).
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
@@ -22,6 +26,8 @@ use xpdcs_control::config::LawName;
 use xpdcs_runtime::Experiment;
 use xpdcs_toml::{ConfigError, Source, Spanned, span_of};
 use xpdcs_topology::{BoundTopology, Topology};
+
+use crate::network::{Coordinates, NetworkEdit, NetworkLists, NodeLists, ProtocolLists};
 
 #[derive(Debug, Deserialize)]
 struct SweepFile {
@@ -35,6 +41,12 @@ struct SweepTable {
     omega: Option<Spanned<Vec<f64>>>,
     duration_s: Option<Spanned<Vec<f64>>>,
     topologies: Option<Vec<Spanned<String>>>,
+    rate_hz: Option<Spanned<Vec<f64>>>,
+    link_mbps: Option<Spanned<Vec<f64>>>,
+    #[serde(default)]
+    protocol: ProtocolLists,
+    #[serde(default)]
+    node: BTreeMap<String, NodeLists>,
     #[serde(default)]
     variant: Vec<Spanned<VariantTable>>,
 }
@@ -46,6 +58,29 @@ struct VariantTable {
     set: toml::Table,
 }
 
+impl VariantTable {
+    /// The variant's `topology` table, merged over each topology file; an error if the key
+    /// is not a table.
+    fn topology(&self) -> Option<Result<&toml::Table, String>> {
+        self.set.get("topology").map(|t| {
+            t.as_table()
+                .ok_or_else(|| format!("variant '{}': topology must be a table", self.name))
+        })
+    }
+
+    /// The rest of the variant: keys of the experiment file.
+    fn experiment_keys(&self) -> toml::Table {
+        let mut keys = self.set.clone();
+        keys.remove("topology");
+        keys
+    }
+}
+
+/// A topology file's text (read again: `Topology` keeps only what it validated).
+fn written_text(path: &Path) -> Result<String, ConfigError> {
+    xpdcs_toml::read(path, "topology files ship in topologies/")
+}
+
 /// One experiment of the grid, bound to its topology and ready to run.
 #[derive(Debug, Clone)]
 pub struct Cell {
@@ -55,6 +90,9 @@ pub struct Cell {
     /// The topology file's stem ("star").
     pub topology: String,
     pub variant: Option<String>,
+    /// What the sweep's network keys changed in the topology, and where that puts the cell.
+    pub edit: NetworkEdit,
+    pub network: Coordinates,
     pub experiment: Experiment,
     pub bound: BoundTopology,
 }
@@ -64,28 +102,22 @@ impl Cell {
         law_str(self.law)
     }
 
-    /// "anlct omega=8 star fanuc-elbow 300s", naming only what is set.
+    /// "anlct omega=8 star 400Hz sync fanuc-elbow 300s", naming only what is set.
     pub fn label(&self) -> String {
         let mut parts = vec![self.law_name().to_string()];
         if let Some(w) = self.omega {
             parts.push(format!("omega={w}"));
         }
         parts.push(self.topology.clone());
+        let network = self.edit.label();
+        if !network.is_empty() {
+            parts.push(network);
+        }
         if let Some(v) = &self.variant {
             parts.push(v.clone());
         }
         parts.push(format!("{}s", self.duration_s));
         parts.join(" ")
-    }
-
-    /// The cell without its law: the group whose laws a figure compares.
-    pub fn group(&self) -> (String, Option<String>, u64, Option<u64>) {
-        (
-            self.topology.clone(),
-            self.variant.clone(),
-            self.duration_s.to_bits(),
-            self.omega.map(f64::to_bits),
-        )
     }
 }
 
@@ -261,9 +293,48 @@ impl Grid {
             }
             _ => vec![None],
         };
+        let lists = match &sweep {
+            Some(s) => NetworkLists {
+                rate_hz: s.rate_hz.clone(),
+                link_mbps: s.link_mbps.clone(),
+                protocol: s.protocol.clone(),
+                node: s.node.clone(),
+            },
+            None => NetworkLists::default(),
+        };
+        let edits = lists.edits(&src)?;
+        for (variant, spanned) in variants
+            .iter()
+            .flatten()
+            .zip(sweep.iter().flat_map(|s| &s.variant))
+        {
+            let Some(topology) = variant.topology() else {
+                continue;
+            };
+            let topology = topology.map_err(|message| {
+                src.error(
+                    span_of(spanned),
+                    "sweep.variant.topology",
+                    message,
+                    "set topology keys as a table: topology.link_mbps = 5.0",
+                )
+            })?;
+            if let Some(key) = lists.conflict(topology) {
+                return Err(src.error(
+                    span_of(spanned),
+                    format!("sweep.variant.topology.{key}"),
+                    format!(
+                        "variant '{}' sets {key}, which the sweep also varies",
+                        variant.name
+                    ),
+                    format!("remove it from the variant, or sweep.{key} from the sweep"),
+                ));
+            }
+        }
         let cells_wanted = [
             topologies.len(),
             variants.len(),
+            edits.len(),
             durations.len(),
             omegas.len(),
             laws.len(),
@@ -276,9 +347,10 @@ impl Grid {
                 path,
                 "sweep",
                 format!(
-                    "{} topologies x {} variants x {} durations x {} omegas x {} laws = {cells_wanted} cells, more than the {MAX_CELLS} a sweep may have",
+                    "{} topologies x {} variants x {} network points x {} durations x {} omegas x {} laws = {cells_wanted} cells, more than the {MAX_CELLS} a sweep may have",
                     topologies.len(),
                     variants.len(),
+                    edits.len(),
                     durations.len(),
                     omegas.len(),
                     laws.len()
@@ -302,70 +374,124 @@ impl Grid {
             paper_link("paper_link0", "elbow", 0),
             paper_link("paper_link1", "shoulder", 1),
         );
+        let swept: Vec<&str> = lists.swept_nodes().collect();
         let mut cells = Vec::new();
         for topology_path in &topologies {
-            let topology = Topology::load(topology_path)?;
+            // Validated as written first, so that its own errors keep their lines.
+            let written = Topology::load(topology_path)?;
+            if let Some(missing) = swept.iter().find(|n| written.node_id(n).is_none()) {
+                let nodes: Vec<&str> = written.nodes.iter().map(|n| n.name.as_str()).collect();
+                return Err(plain(
+                    path,
+                    &format!("sweep.node.{missing}"),
+                    format!(
+                        "{} has no node '{missing}' (its nodes: {})",
+                        topology_path.display(),
+                        nodes.join(", ")
+                    ),
+                    "name a node every swept topology has, or sweep that topology on its own",
+                ));
+            }
+            let topology_table: toml::Table = toml::from_str(&written_text(topology_path)?)
+                .map_err(|e| plain(topology_path, "", e.to_string(), ""))?;
             let stem = topology_path
                 .file_stem()
                 .map_or("topology".into(), |s| s.to_string_lossy().into_owned());
             for variant in &variants {
-                for &duration_s in &durations {
-                    for &omega in &omegas {
-                        let mut doc = table.clone();
-                        doc.remove("sweep");
-                        if let Some(v) = variant {
-                            merge(&mut doc, &v.set);
+                let variant_topology = variant.and_then(|v| v.topology()).and_then(Result::ok);
+                for edit in &edits {
+                    let topology = if variant_topology.is_none() && *edit == NetworkEdit::default()
+                    {
+                        written.clone()
+                    } else {
+                        let mut doc = topology_table.clone();
+                        if let Some(t) = variant_topology {
+                            merge(&mut doc, t);
                         }
-                        doc.insert("duration_s".into(), duration_s.into());
-                        if let Some(w) = omega
-                            && let Some(toml::Value::Table(r)) = doc.get_mut("reference")
-                        {
-                            r.insert("omega".into(), w.into());
-                        }
+                        edit.apply(&mut doc);
                         let text = toml::to_string(&doc).expect("a TOML table serializes");
-                        for &law in &laws {
-                            let where_ = format!(
-                                "{} (sweep cell: law {}{}{})",
-                                path.display(),
-                                law_str(law),
-                                omega.map_or(String::new(), |w| format!(", omega {w}")),
-                                variant
-                                    .map_or(String::new(), |v| format!(", variant '{}'", v.name)),
-                            );
-                            // Overrides are merged into a regenerated document, so its
-                            // positions would mislead: the error names the cell instead.
-                            let experiment = Experiment::parse(path, text.clone(), None, Some(law))
-                                .map_err(|e| ConfigError {
-                                    file: PathBuf::from(&where_),
-                                    position: None,
-                                    ..e
-                                })?;
-                            let cell_joints: Vec<&str> = experiment.robot.joint_names().collect();
-                            if cell_joints != names {
-                                return Err(plain(
-                                    Path::new(&where_),
-                                    "robot",
-                                    format!(
-                                        "this cell's robot has joints {}, the file's has {}: a sweep compares cells of one robot",
-                                        cell_joints.join(", "),
-                                        names.join(", ")
-                                    ),
-                                    "sweep robots with other joints in a sweep of their own",
-                                ));
+                        let where_ = format!(
+                            "{} (sweep cell: {}{})",
+                            topology_path.display(),
+                            edit.label(),
+                            variant.map_or(String::new(), |v| format!(", variant '{}'", v.name)),
+                        );
+                        Topology::from_str(&text, topology_path).map_err(|e| ConfigError {
+                            file: PathBuf::from(&where_),
+                            position: None,
+                            ..e
+                        })?
+                    };
+                    let network = Coordinates::of(&topology, &swept);
+                    for &duration_s in &durations {
+                        for &omega in &omegas {
+                            let mut doc = table.clone();
+                            doc.remove("sweep");
+                            if let Some(v) = variant {
+                                merge(&mut doc, &v.experiment_keys());
                             }
-                            let bound = topology.clone().bind(&names)?;
-                            // What a run refuses at its start, refused before any cell runs.
-                            xpdcs_runtime::plan(bound.clone(), &experiment, duration_s, false)
-                                .map_err(|e| plain(Path::new(&where_), "", e.to_string(), ""))?;
-                            cells.push(Cell {
-                                law,
-                                omega,
-                                duration_s,
-                                topology: stem.clone(),
-                                variant: variant.map(|v| v.name.clone()),
-                                experiment,
-                                bound,
-                            });
+                            doc.insert("duration_s".into(), duration_s.into());
+                            if let Some(w) = omega
+                                && let Some(toml::Value::Table(r)) = doc.get_mut("reference")
+                            {
+                                r.insert("omega".into(), w.into());
+                            }
+                            let text = toml::to_string(&doc).expect("a TOML table serializes");
+                            for &law in &laws {
+                                let where_ = format!(
+                                    "{} (sweep cell: law {}{}{}{})",
+                                    path.display(),
+                                    law_str(law),
+                                    omega.map_or(String::new(), |w| format!(", omega {w}")),
+                                    Some(edit.label())
+                                        .filter(|l| !l.is_empty())
+                                        .map_or(String::new(), |l| format!(", {l}")),
+                                    variant.map_or(String::new(), |v| format!(
+                                        ", variant '{}'",
+                                        v.name
+                                    )),
+                                );
+                                // Overrides are merged into a regenerated document, so its
+                                // positions would mislead: the error names the cell instead.
+                                let experiment =
+                                    Experiment::parse(path, text.clone(), None, Some(law))
+                                        .map_err(|e| ConfigError {
+                                            file: PathBuf::from(&where_),
+                                            position: None,
+                                            ..e
+                                        })?;
+                                let cell_joints: Vec<&str> =
+                                    experiment.robot.joint_names().collect();
+                                if cell_joints != names {
+                                    return Err(plain(
+                                        Path::new(&where_),
+                                        "robot",
+                                        format!(
+                                            "this cell's robot has joints {}, the file's has {}: a sweep compares cells of one robot",
+                                            cell_joints.join(", "),
+                                            names.join(", ")
+                                        ),
+                                        "sweep robots with other joints in a sweep of their own",
+                                    ));
+                                }
+                                let bound = topology.clone().bind(&names)?;
+                                // What a run refuses at its start, refused before any cell runs.
+                                xpdcs_runtime::plan(bound.clone(), &experiment, duration_s, false)
+                                    .map_err(|e| {
+                                        plain(Path::new(&where_), "", e.to_string(), "")
+                                    })?;
+                                cells.push(Cell {
+                                    law,
+                                    omega,
+                                    duration_s,
+                                    topology: stem.clone(),
+                                    variant: variant.map(|v| v.name.clone()),
+                                    edit: edit.clone(),
+                                    network: network.clone(),
+                                    experiment,
+                                    bound,
+                                });
+                            }
                         }
                     }
                 }

@@ -3,8 +3,11 @@
 //! run in parallel, and written up as a CSV, a Markdown table and the paper's figures.
 
 pub mod grid;
+mod groups;
+pub mod network;
 pub mod plot;
 pub mod runner;
+mod study;
 pub mod table;
 
 use std::path::{Path, PathBuf};
@@ -12,113 +15,11 @@ use std::path::{Path, PathBuf};
 pub use grid::{Cell, Grid, Overrides};
 pub use runner::{CellFailure, CellOutcome, CellResult, SweepOptions};
 
-/// A file-name part: letters, digits and dots; apostrophes go ("paper's" is "papers"); any
-/// other run of characters becomes one '-'.
-pub fn slug(text: &str) -> String {
-    let mut out = String::new();
-    for c in text.chars().filter(|c| !matches!(c, '\'' | '\u{2019}')) {
-        if c.is_ascii_alphanumeric() || c == '.' {
-            out.push(c);
-        } else if !out.ends_with('-') {
-            out.push('-');
-        }
-    }
-    out.trim_matches('-').to_string()
-}
+pub use groups::slug;
+use groups::{Varies, file_name, groups};
 
 /// One number of a cell's result for a joint (a norm the figures plot).
 type Norm = dyn Fn(&CellResult, usize) -> f64;
-
-/// Which dimensions of the grid take more than one value: found once, so that naming a
-/// cell's group is constant time (a scan per cell made the write-up cubic in cells).
-struct Varies {
-    topology: bool,
-    duration: bool,
-    omega: bool,
-}
-
-impl Varies {
-    fn of(grid: &Grid) -> Varies {
-        let differs = |f: &dyn Fn(&Cell) -> u64| {
-            let first = grid.cells.first().map(f);
-            grid.cells.iter().any(|c| Some(f(c)) != first)
-        };
-        let first_topology = grid.cells.first().map(|c| &c.topology);
-        Varies {
-            topology: grid
-                .cells
-                .iter()
-                .any(|c| Some(&c.topology) != first_topology),
-            duration: differs(&|c| c.duration_s.to_bits()),
-            omega: differs(&|c| c.omega.map_or(u64::MAX, f64::to_bits)),
-        }
-    }
-
-    /// What distinguishes a cell from the others besides its law, naming only the
-    /// dimensions the grid varies ("" when it varies only the law).
-    fn group_name(&self, cell: &Cell, with_omega: bool) -> String {
-        let mut parts = Vec::new();
-        if self.topology {
-            parts.push(cell.topology.clone());
-        }
-        if let Some(v) = &cell.variant {
-            parts.push(v.clone());
-        }
-        if self.duration {
-            parts.push(format!("{}s", cell.duration_s));
-        }
-        if with_omega && self.omega {
-            parts.push(format!("omega{}", cell.omega.unwrap_or_default()));
-        }
-        parts.join(" ")
-    }
-
-    /// The same in words, for a figure's title: ", paper drives, omega = 8 rad/s".
-    fn group_title(&self, cell: &Cell, with_omega: bool) -> String {
-        let mut parts = Vec::new();
-        if self.topology {
-            parts.push(format!("{} network", cell.topology));
-        }
-        if let Some(v) = &cell.variant {
-            parts.push(v.clone());
-        }
-        if self.duration {
-            parts.push(format!("{} s", cell.duration_s));
-        }
-        if with_omega && self.omega {
-            parts.push(format!("ω = {} rad/s", cell.omega.unwrap_or_default()));
-        }
-        parts.iter().map(|p| format!(", {p}")).collect()
-    }
-}
-
-/// The cells of each group, groups in order of first appearance.
-fn groups(
-    grid: &Grid,
-    varies: &Varies,
-    with_omega: bool,
-    keep: impl Fn(&Cell) -> bool,
-) -> Vec<(String, Vec<usize>)> {
-    let mut index: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
-    let mut out: Vec<(String, Vec<usize>)> = Vec::new();
-    for (i, cell) in grid.cells.iter().enumerate().filter(|(_, c)| keep(c)) {
-        let name = varies.group_name(cell, with_omega);
-        let slot = *index.entry(name.clone()).or_insert_with(|| {
-            out.push((name, Vec::new()));
-            out.len() - 1
-        });
-        out[slot].1.push(i);
-    }
-    out
-}
-
-fn file_name(prefix: &str, group: &str) -> String {
-    if group.is_empty() {
-        format!("{prefix}.svg")
-    } else {
-        format!("{prefix}-{}.svg", slug(group))
-    }
-}
 
 /// Write `results.csv`, `results.md` and the figures into `dir`; returns the files.
 pub fn write_outputs(
@@ -139,8 +40,10 @@ pub fn write_outputs(
     let link0 = &grid.joint_names[grid.link0];
     let link1 = &grid.joint_names[grid.link1];
     let varies = Varies::of(grid);
-    // Figure 4: link 0's error against time, the laws of each group side by side.
-    for (g, members) in &groups(grid, &varies, true, |_| true) {
+    // Figure 4: link 0's error against time, the laws of each group side by side. A grid
+    // over network coordinates would give hundreds: its topology figures stand for them.
+    let per_group = !varies.network();
+    for (g, members) in &groups(grid, &varies, true, |_| per_group) {
         let series: Vec<(String, &[f64], &[f64])> = members
             .iter()
             .map(|&i| (&grid.cells[i], &results[i]))
@@ -259,5 +162,6 @@ pub fn write_outputs(
             written.push(path);
         }
     }
+    written.extend(study::figures(grid, results, &varies, dir)?);
     Ok(written)
 }

@@ -6,14 +6,18 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-/// One colour per law, in the order pd, nlct, anlct (then repeating).
-const COLOURS: [RGBColor; 6] = [
+/// One colour per line: the laws first (pd, nlct, anlct), then Tableau's ten, repeating.
+const COLOURS: [RGBColor; 10] = [
     RGBColor(0xd6, 0x27, 0x28),
     RGBColor(0x1f, 0x77, 0xb4),
     RGBColor(0x2c, 0xa0, 0x2c),
     RGBColor(0x94, 0x67, 0xbd),
     RGBColor(0xff, 0x7f, 0x0e),
     RGBColor(0x8c, 0x56, 0x4b),
+    RGBColor(0xe3, 0x77, 0xc2),
+    RGBColor(0x7f, 0x7f, 0x7f),
+    RGBColor(0xbc, 0xbd, 0x22),
+    RGBColor(0x17, 0xbe, 0xcf),
 ];
 
 fn failed(path: &Path, e: impl std::fmt::Display) -> String {
@@ -35,12 +39,24 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     }
 }
 
-/// How the y axis is scaled.
+/// How an axis is scaled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Scale {
+pub enum Scale {
     Linear,
     /// Positive values on a logarithmic axis spanning whole decades, each labelled.
     Log,
+}
+
+/// Lines against one x axis: (label, points), one colour per label.
+pub type Series = Vec<(String, Vec<(f64, f64)>)>;
+
+/// One chart of a figure; the panels of a figure stack and share its x axis and legend.
+#[derive(Debug, Clone)]
+pub struct Panel {
+    pub y_label: String,
+    pub scale: Scale,
+    /// The same labels in the same order in every panel (the legend is the first's).
+    pub series: Series,
 }
 
 /// The look of one figure.
@@ -48,14 +64,16 @@ struct Figure<'a> {
     size: (u32, u32),
     title: &'a str,
     x_label: &'a str,
-    y_label: &'a str,
+    x_scale: Scale,
     /// Draw a marker at every point (few points), or just the line (a trace).
     markers: bool,
-    scale: Scale,
-    /// Padding of the x range on each side.
+    /// Padding of a linear x range on each side.
     x_pad: f64,
-    /// Below the main panel, a second one of |y| on a logarithmic axis (figure 4).
-    abs_panel: bool,
+    /// Dashed vertical lines at x, in the colour of series i: (i, x).
+    marks: &'a [(usize, f64)],
+    /// The first panel's share of the height when there are several; the rest share
+    /// the remainder evenly.
+    first_share: f64,
 }
 
 /// Width of the legend beside the data, px.
@@ -93,90 +111,122 @@ fn decades(lo: f64, hi: f64) -> (f64, f64) {
     (power(lo_e), power(hi_e))
 }
 
-/// Draw `series` (label, points) as lines, one colour each, with the legend beside them.
-fn draw(
-    path: &Path,
-    figure: &Figure<'_>,
-    series: &[(String, Vec<(f64, f64)>)],
-) -> Result<(), String> {
+/// The drawn range of an axis holding `values`: whole decades a hair wide on a log axis
+/// (so that both end decades get their label), padded on a linear one.
+fn axis(values: impl Iterator<Item = f64>, scale: Scale, pad: Option<f64>) -> (f64, f64) {
+    match scale {
+        Scale::Log => {
+            let (lo, hi) = range(values.filter(|v| *v > 0.0));
+            let (lo, hi) = decades(lo.max(f64::MIN_POSITIVE), hi.max(f64::MIN_POSITIVE));
+            (lo * 0.98, hi * 1.02)
+        }
+        Scale::Linear => {
+            let (lo, hi) = range(values);
+            let pad = pad.unwrap_or(0.05 * (hi - lo));
+            (lo - pad, hi + pad)
+        }
+    }
+}
+
+/// Draw `panels` stacked, with the legend of the first beside them.
+fn draw(path: &Path, figure: &Figure<'_>, panels: &[Panel]) -> Result<(), String> {
     let root = SVGBackend::new(path, figure.size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| failed(path, e))?;
     let root = root
         .titled(figure.title, ("sans-serif", 20))
         .map_err(|e| failed(path, e))?;
     let (data, legend) = root.split_horizontally(figure.size.0 - LEGEND_WIDTH);
-    let (x0, x1) = range(series.iter().flat_map(|(_, p)| p.iter().map(|(x, _)| *x)));
-    let x = (x0 - figure.x_pad)..(x1 + figure.x_pad);
-    let panels: Vec<(DrawingArea<SVGBackend, plotters::coord::Shift>, Scale, bool)> =
-        if figure.abs_panel {
+    let xs = panels
+        .iter()
+        .flat_map(|p| p.series.iter().flat_map(|(_, s)| s.iter().map(|(x, _)| *x)))
+        .chain(figure.marks.iter().map(|(_, x)| *x));
+    let (x0, x1) = axis(xs, figure.x_scale, Some(figure.x_pad));
+    let areas = match panels.len() {
+        0 | 1 => vec![data],
+        n => {
             let height = data.dim_in_pixel().1;
-            let (top, bottom) = data.split_vertically(height * 3 / 5);
-            vec![(top, figure.scale, false), (bottom, Scale::Log, true)]
-        } else {
-            vec![(data, figure.scale, false)]
-        };
-    for (area, scale, abs) in panels {
-        let shown = |y: f64| if abs { y.abs().max(ABS_FLOOR) } else { y };
-        let ys = series
+            let first = (f64::from(height) * figure.first_share) as u32;
+            let (top, rest) = data.split_vertically(first);
+            let mut areas = vec![top];
+            areas.extend(rest.split_evenly((n - 1, 1)));
+            areas
+        }
+    };
+    for (area, panel) in areas.iter().zip(panels) {
+        let ys = panel
+            .series
             .iter()
-            .flat_map(|(_, p)| p.iter().map(|(_, y)| shown(*y)))
-            .filter(|y| scale == Scale::Linear || *y > 0.0);
-        let (y0, y1) = range(ys);
-        // "position error (rad)" becomes "|position error| (rad)".
-        let y_label = match (abs, figure.y_label.split_once(" (")) {
-            (true, Some((what, unit))) => format!("|{what}| ({unit}"),
-            (true, None) => format!("|{}|", figure.y_label),
-            (false, _) => figure.y_label.to_string(),
-        };
-        let mut builder = ChartBuilder::on(&area);
+            .flat_map(|(_, p)| p.iter().map(|(_, y)| *y));
+        let (y0, y1) = axis(ys, panel.scale, None);
+        let mut builder = ChartBuilder::on(area);
         builder
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(70);
-        // Linear and logarithmic charts are different types: one body for both.
+        // Linear and logarithmic charts are different types: one body for all four.
         macro_rules! plot {
             ($chart:expr) => {{
                 let mut chart = $chart.map_err(|e| failed(path, e))?;
                 chart
                     .configure_mesh()
                     .x_desc(figure.x_label)
-                    .y_desc(y_label.as_str())
+                    .y_desc(panel.y_label.as_str())
+                    .label_style(("sans-serif", 13))
+                    .axis_desc_style(("sans-serif", 14))
                     .x_label_formatter(&|v| tick(*v))
                     .y_label_formatter(&|v| tick(*v))
                     .max_light_lines(1)
                     .draw()
                     .map_err(|e| failed(path, e))?;
-                for (i, (_, points)) in series.iter().enumerate() {
+                for (i, (_, points)) in panel.series.iter().enumerate() {
                     let colour = COLOURS[i % COLOURS.len()];
                     let width = if figure.markers { 2 } else { 1 };
-                    let line = points.iter().map(|&(x, y)| (x, shown(y)));
+                    let shown = |&&(x, y): &&(f64, f64)| {
+                        (figure.x_scale == Scale::Linear || x > 0.0)
+                            && (panel.scale == Scale::Linear || y > 0.0)
+                    };
+                    let line: Vec<(f64, f64)> = points.iter().filter(shown).copied().collect();
                     chart
-                        .draw_series(LineSeries::new(line, colour.stroke_width(width)))
+                        .draw_series(LineSeries::new(line.clone(), colour.stroke_width(width)))
                         .map_err(|e| failed(path, e))?;
                     if figure.markers {
-                        let dots = points
+                        let dots = line
                             .iter()
-                            .map(|&(x, y)| Circle::new((x, shown(y)), 4, colour.filled()));
+                            .map(|&(x, y)| Circle::new((x, y), 4, colour.filled()));
                         chart.draw_series(dots).map_err(|e| failed(path, e))?;
                     }
                 }
+                for &(i, x) in figure.marks {
+                    let colour = COLOURS[i % COLOURS.len()];
+                    chart
+                        .draw_series(DashedLineSeries::new(
+                            [(x, y0), (x, y1)],
+                            6,
+                            4,
+                            colour.stroke_width(2),
+                        ))
+                        .map_err(|e| failed(path, e))?;
+                }
             }};
         }
-        match scale {
-            Scale::Log => {
-                let (lo, hi) = decades(y0.max(f64::MIN_POSITIVE), y1.max(f64::MIN_POSITIVE));
-                // A hair beyond the decades, so that both end decades get their label.
-                let (lo, hi) = (lo * 0.98, hi * 1.02);
-                plot!(builder.build_cartesian_2d(x.clone(), (lo..hi).log_scale()));
+        match (figure.x_scale, panel.scale) {
+            (Scale::Linear, Scale::Linear) => {
+                plot!(builder.build_cartesian_2d(x0..x1, y0..y1))
             }
-            Scale::Linear => {
-                let pad = 0.05 * (y1 - y0);
-                plot!(builder.build_cartesian_2d(x.clone(), (y0 - pad)..(y1 + pad)));
+            (Scale::Linear, Scale::Log) => {
+                plot!(builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale()))
+            }
+            (Scale::Log, Scale::Linear) => {
+                plot!(builder.build_cartesian_2d((x0..x1).log_scale(), y0..y1))
+            }
+            (Scale::Log, Scale::Log) => {
+                plot!(builder.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale()))
             }
         }
     }
     // The legend in its own column, so it never hides data.
-    for (i, (label, _)) in series.iter().enumerate() {
+    let labels = panels.first().map_or(&[][..], |p| p.series.as_slice());
+    for (i, (label, _)) in labels.iter().enumerate() {
         let colour = COLOURS[i % COLOURS.len()];
         let y = 40 + 24 * i as i32;
         legend
@@ -188,6 +238,24 @@ fn draw(
         legend
             .draw(&Text::new(
                 label.as_str(),
+                (40, y - 7),
+                ("sans-serif", 15).into_font(),
+            ))
+            .map_err(|e| failed(path, e))?;
+    }
+    if !figure.marks.is_empty() {
+        let y = 40 + 24 * labels.len() as i32;
+        legend
+            .draw(&plotters::element::DashedPathElement::new(
+                vec![(8, y), (32, y)],
+                6,
+                4,
+                BLACK.stroke_width(2),
+            ))
+            .map_err(|e| failed(path, e))?;
+        legend
+            .draw(&Text::new(
+                "predicted limit",
                 (40, y - 7),
                 ("sans-serif", 15).into_font(),
             ))
@@ -224,13 +292,49 @@ pub fn time_series(
         size: (960, if envelope { 520 } else { 720 }),
         title,
         x_label: "time (s)",
-        y_label,
+        x_scale: Scale::Linear,
         markers: false,
-        scale: if envelope { Scale::Log } else { Scale::Linear },
         x_pad: 0.0,
-        abs_panel: !envelope,
+        marks: &[],
+        // The trace is the subject; its |y| panel beneath is the detail.
+        first_share: 0.6,
     };
-    draw(path, &figure, &points)
+    if envelope {
+        let panel = Panel {
+            y_label: y_label.to_string(),
+            scale: Scale::Log,
+            series: points,
+        };
+        return draw(path, &figure, &[panel]);
+    }
+    // "position error (rad)" becomes "|position error| (rad)" below the trace.
+    let abs_label = match y_label.split_once(" (") {
+        Some((what, unit)) => format!("|{what}| ({unit}"),
+        None => format!("|{y_label}|"),
+    };
+    let abs: Series = points
+        .iter()
+        .map(|(label, p)| {
+            let p = p
+                .iter()
+                .map(|&(x, y)| (x, y.abs().max(ABS_FLOOR)))
+                .collect();
+            (label.clone(), p)
+        })
+        .collect();
+    let panels = [
+        Panel {
+            y_label: y_label.to_string(),
+            scale: Scale::Linear,
+            series: points,
+        },
+        Panel {
+            y_label: abs_label,
+            scale: Scale::Log,
+            series: abs,
+        },
+    ];
+    draw(path, &figure, &panels)
 }
 
 /// Curves against time on a linear axis, one line per series (label, t, y): a run's torques
@@ -241,18 +345,22 @@ pub fn curves(
     y_label: &str,
     series: &[(String, &[f64], &[f64])],
 ) -> Result<(), String> {
-    let points = zipped(series);
     let figure = Figure {
         size: (960, 520),
         title,
         x_label: "time (s)",
-        y_label,
+        x_scale: Scale::Linear,
         markers: false,
-        scale: Scale::Linear,
         x_pad: 0.0,
-        abs_panel: false,
+        marks: &[],
+        first_share: 1.0,
     };
-    draw(path, &figure, &points)
+    let panel = Panel {
+        y_label: y_label.to_string(),
+        scale: Scale::Linear,
+        series: zipped(series),
+    };
+    draw(path, &figure, &[panel])
 }
 
 /// A norm against omega, one line with markers per series (label, [(omega, value)]), on a
@@ -267,13 +375,42 @@ pub fn norm_vs_omega(
         size: (820, 520),
         title,
         x_label: "omega (rad/s)",
-        y_label,
+        x_scale: Scale::Linear,
         markers: true,
-        scale: Scale::Log,
         x_pad: 0.5,
-        abs_panel: false,
+        marks: &[],
+        first_share: 1.0,
     };
-    draw(path, &figure, series)
+    let panel = Panel {
+        y_label: y_label.to_string(),
+        scale: Scale::Log,
+        series: series.to_vec(),
+    };
+    draw(path, &figure, &[panel])
+}
+
+/// Panels of values against a network coordinate (a rate, a link's speed), one line with
+/// markers per series, each axis as given; `marks` are dashed verticals (series, x), e.g.
+/// where the static model predicts a series breaks.
+pub fn network(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    x_scale: Scale,
+    panels: &[Panel],
+    marks: &[(usize, f64)],
+) -> Result<(), String> {
+    let figure = Figure {
+        size: (960, 280 + 240 * panels.len().max(1) as u32),
+        title,
+        x_label,
+        x_scale,
+        markers: true,
+        x_pad: 0.0,
+        marks,
+        first_share: 1.0 / panels.len().max(1) as f64,
+    };
+    draw(path, &figure, panels)
 }
 
 #[cfg(test)]

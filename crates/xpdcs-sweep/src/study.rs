@@ -34,7 +34,11 @@ impl Lines {
     fn of(grid: &Grid, varies: &Varies) -> Lines {
         let mut seen: Vec<(String, String, &str)> = Vec::new();
         for c in &grid.cells {
-            let line = (c.topology.clone(), c.network.channel_label(), c.network.exchange);
+            let line = (
+                c.topology.clone(),
+                c.network.channel_label(),
+                c.network.exchange,
+            );
             if !seen.contains(&line) {
                 seen.push(line);
             }
@@ -71,9 +75,16 @@ fn line_name(varies: &Varies, lines: Lines, cell: &Cell) -> String {
     }
 }
 
-/// The coordinates a figure holds fixed: the law, and everything but the x axis (`free`)
-/// and what tells its lines apart.
-fn fixed(varies: &Varies, lines: Lines, cell: &Cell, free: Dims) -> Vec<String> {
+/// A figure's x axis: the network coordinate it does not hold fixed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Axis {
+    Rate,
+    Link,
+}
+
+/// The coordinates a figure holds fixed: the law, and everything but its x axis and what
+/// tells its lines apart.
+fn fixed(varies: &Varies, lines: Lines, cell: &Cell, x: Axis) -> Vec<String> {
     let mut parts = vec![cell.law_name().to_uppercase()];
     if varies.topology && !lines.topology {
         parts.push(format!("{} network", cell.topology));
@@ -81,8 +92,8 @@ fn fixed(varies: &Varies, lines: Lines, cell: &Cell, free: Dims) -> Vec<String> 
     parts.extend(varies.network_parts(
         cell,
         Dims {
-            rate: !free.rate,
-            link: !free.link,
+            rate: x != Axis::Rate,
+            link: x != Axis::Link,
             protocol: !lines.protocol,
             cpus: true,
         },
@@ -139,6 +150,35 @@ fn lines<'a>(
     .collect()
 }
 
+/// One figure's cells: its file-name group, its title's words and its lines.
+struct FigureCells<'a> {
+    group: String,
+    words: String,
+    members: Vec<usize>,
+    lines: Vec<(String, Vec<(&'a Cell, &'a CellResult)>)>,
+}
+
+/// The figures of one kind: the kept cells grouped by what the figure holds fixed.
+fn figure_cells<'a>(
+    grid: &'a Grid,
+    results: &'a [CellOutcome],
+    varies: &Varies,
+    by: Lines,
+    x: Axis,
+    keep: impl Fn(&Cell) -> bool,
+) -> Vec<FigureCells<'a>> {
+    let kept = grid.cells.iter().enumerate().filter(|(_, c)| keep(c));
+    partition(kept, |c| fixed(varies, by, c, x).join(" "))
+        .into_iter()
+        .map(|(group, members)| FigureCells {
+            words: fixed(varies, by, &grid.cells[members[0]], x).join(", "),
+            lines: lines(grid, results, varies, by, &members),
+            group,
+            members,
+        })
+        .collect()
+}
+
 /// The rate above which the static model's cycle no longer fits its period: its last
 /// command lands at (period - slack) after the sample, whatever the rate.
 fn predicted_limit_hz(cells: &[(&Cell, &CellResult)]) -> Option<f64> {
@@ -190,18 +230,15 @@ pub(crate) fn figures(
     let mut written = Vec::new();
     let link0 = &grid.joint_names[grid.link0];
     let link1 = &grid.joint_names[grid.link1];
-    let all = || grid.cells.iter().enumerate();
     let by = Lines::of(grid, varies);
     if varies.rate {
-        let free = Dims {
-            rate: true,
-            link: false,
-            protocol: true,
-            cpus: false,
-        };
-        for (group, members) in partition(all(), |c| fixed(varies, by, c, free).join(" ")) {
-            let lines = lines(grid, results, varies, by, &members);
-            let words = fixed(varies, by, &grid.cells[members[0]], free).join(", ");
+        for figure in figure_cells(grid, results, varies, by, Axis::Rate, |_| true) {
+            let FigureCells {
+                group,
+                words,
+                members,
+                lines,
+            } = figure;
             let rate = |c: &Cell| c.network.rate_hz;
             let marks: Vec<(usize, f64)> = lines
                 .iter()
@@ -270,18 +307,15 @@ pub(crate) fn figures(
         }
     }
     let at_rate = reference_rate(grid);
-    let at_reference = |c: &&Cell| c.network.rate_hz == at_rate;
+    let at_reference = |c: &Cell| c.network.rate_hz == at_rate;
     if varies.link {
-        let free = Dims {
-            rate: false,
-            link: true,
-            protocol: true,
-            cpus: false,
-        };
-        let cells = all().filter(|(_, c)| at_reference(c));
-        for (group, members) in partition(cells, |c| fixed(varies, by, c, free).join(" ")) {
-            let lines = lines(grid, results, varies, by, &members);
-            let words = fixed(varies, by, &grid.cells[members[0]], free).join(", ");
+        for figure in figure_cells(grid, results, varies, by, Axis::Link, at_reference) {
+            let FigureCells {
+                group,
+                words,
+                lines,
+                ..
+            } = figure;
             let mbps = |c: &Cell| c.network.link_mbps;
             type Pick = fn(&Behaviour) -> Option<(f64, f64)>;
             let panel = |what: &str, pick: Pick, p99: bool| Panel {
@@ -321,18 +355,15 @@ pub(crate) fn figures(
     if varies.topology {
         // Every topology in one figure, at the reference rate: tracking and the largest
         // sample-to-application delay against link speed, where topologies part.
-        let free = Dims {
-            rate: false,
-            link: true,
-            protocol: true,
-            cpus: false,
-        };
         // One line per topology, unless topology x protocol is few enough lines.
         let by = if by.topology { by } else { Lines::TOPOLOGIES };
-        let cells = all().filter(|(_, c)| at_reference(c));
-        for (group, members) in partition(cells, |c| fixed(varies, by, c, free).join(" ")) {
-            let lines = lines(grid, results, varies, by, &members);
-            let words = fixed(varies, by, &grid.cells[members[0]], free).join(", ");
+        for figure in figure_cells(grid, results, varies, by, Axis::Link, at_reference) {
+            let FigureCells {
+                group,
+                words,
+                lines,
+                ..
+            } = figure;
             let mbps = |c: &Cell| c.network.link_mbps;
             let series = |y: &dyn Fn(&Cell, &CellResult) -> f64| -> Series {
                 lines

@@ -7,22 +7,29 @@ use std::time::{Duration, Instant};
 
 use xpdcs_runtime::Progress;
 
-/// Counters of completed cycles, one per run, against the total of all runs.
+/// Counters of completed cycles, one per run, each at its run's rate, against the
+/// simulated seconds of all runs (a network sweep's cells run at different rates).
 #[derive(Debug)]
 pub struct Bar<'a> {
     pub counters: &'a [Progress],
-    pub total_cycles: u64,
-    pub rate_hz: f64,
+    /// The control rate of each counter's run, Hz.
+    pub rates_hz: Vec<f64>,
+    pub total_s: f64,
 }
 
 impl Bar<'_> {
     fn line(&self, started: Instant) -> String {
-        let done: u64 = self
+        let done: f64 = self
             .counters
             .iter()
-            .map(|c| c.load(Ordering::Relaxed))
+            .zip(&self.rates_hz)
+            .map(|(c, rate)| c.load(Ordering::Relaxed) as f64 / rate)
             .sum();
-        let fraction = (done as f64 / self.total_cycles.max(1) as f64).min(1.0);
+        let fraction = if self.total_s > 0.0 {
+            (done / self.total_s).min(1.0)
+        } else {
+            0.0
+        };
         let width = 30;
         let filled = (fraction * width as f64).round() as usize;
         let elapsed = started.elapsed().as_secs_f64();
@@ -36,8 +43,8 @@ impl Bar<'_> {
             "#".repeat(filled),
             ".".repeat(width - filled),
             fraction * 100.0,
-            done as f64 / self.rate_hz,
-            self.total_cycles as f64 / self.rate_hz,
+            done,
+            self.total_s,
         )
     }
 

@@ -295,9 +295,8 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let counters = [options.progress.clone().expect("set above")];
     let bar = super::progress::Bar {
         counters: &counters,
-        total_cycles: (options.duration_s.unwrap_or(experiment.duration_s) * bound.topology.rate_hz)
-            .round() as u64,
-        rate_hz: bound.topology.rate_hz,
+        rates_hz: vec![bound.topology.rate_hz],
+        total_s: options.duration_s.unwrap_or(experiment.duration_s),
     };
     // A bar on a terminal only: `--json` output and logs stay clean.
     let outcome = if args.json {

@@ -108,13 +108,8 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
     let counters = xpdcs_sweep::runner::counters(&grid);
     let bar = Bar {
         counters: &counters,
-        total_cycles: grid
-            .cells
-            .iter()
-            .map(|c| c.bound.topology.rate_hz * c.duration_s)
-            .sum::<f64>()
-            .round() as u64,
-        rate_hz: grid.cells[0].bound.topology.rate_hz,
+        rates_hz: grid.cells.iter().map(|c| c.bound.topology.rate_hz).collect(),
+        total_s: simulated,
     };
     let started = Instant::now();
     let total = grid.cells.len();

@@ -7,29 +7,28 @@ use std::time::{Duration, Instant};
 
 use xpdcs_runtime::Progress;
 
-/// Counters of completed cycles, one per run, each at its run's rate, against the
-/// simulated seconds of all runs (a network sweep's cells run at different rates).
+/// Counters of completed cycles, one per run, each at its run's rate (a network sweep's
+/// cells run at different rates).
 #[derive(Debug)]
 pub struct Bar<'a> {
     pub counters: &'a [Progress],
-    /// The control rate of each counter's run, Hz.
-    pub rates_hz: Vec<f64>,
-    pub total_s: f64,
+    /// Each counter's run: its control rate (Hz) and simulated seconds.
+    pub runs: Vec<(f64, f64)>,
 }
 
 impl Bar<'_> {
     fn line(&self, started: Instant) -> String {
-        let done: f64 = self
-            .counters
-            .iter()
-            .zip(&self.rates_hz)
-            .map(|(c, rate)| c.load(Ordering::Relaxed) as f64 / rate)
-            .sum();
-        let fraction = if self.total_s > 0.0 {
-            (done / self.total_s).min(1.0)
-        } else {
-            0.0
-        };
+        let (mut cycles, mut done) = (0u64, 0.0);
+        for (c, (rate, _)) in self.counters.iter().zip(&self.runs) {
+            let n = c.load(Ordering::Relaxed);
+            cycles += n;
+            done += n as f64 / rate;
+        }
+        let total_s: f64 = self.runs.iter().map(|(_, s)| s).sum();
+        // Wall time goes with cycles, not simulated seconds: the fraction and its ETA count
+        // cycles (a second at 25.6 kHz takes 32 times one at 800 Hz).
+        let total_cycles: f64 = self.runs.iter().map(|(rate, s)| rate * s).sum();
+        let fraction = (cycles as f64 / total_cycles.max(1.0)).min(1.0);
         let width = 30;
         let filled = (fraction * width as f64).round() as usize;
         let elapsed = started.elapsed().as_secs_f64();
@@ -44,7 +43,7 @@ impl Bar<'_> {
             ".".repeat(width - filled),
             fraction * 100.0,
             done,
-            self.total_s,
+            total_s,
         )
     }
 

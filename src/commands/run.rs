@@ -295,8 +295,10 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let counters = [options.progress.clone().expect("set above")];
     let bar = super::progress::Bar {
         counters: &counters,
-        rates_hz: vec![bound.topology.rate_hz],
-        total_s: options.duration_s.unwrap_or(experiment.duration_s),
+        runs: vec![(
+            bound.topology.rate_hz,
+            options.duration_s.unwrap_or(experiment.duration_s),
+        )],
     };
     // A bar on a terminal only: `--json` output and logs stay clean.
     let outcome = if args.json {

@@ -108,8 +108,11 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
     let counters = xpdcs_sweep::runner::counters(&grid);
     let bar = Bar {
         counters: &counters,
-        rates_hz: grid.cells.iter().map(|c| c.bound.topology.rate_hz).collect(),
-        total_s: simulated,
+        runs: grid
+            .cells
+            .iter()
+            .map(|c| (c.bound.topology.rate_hz, c.duration_s))
+            .collect(),
     };
     let started = Instant::now();
     let total = grid.cells.len();

@@ -31,6 +31,7 @@ fn expected_header() -> Vec<String> {
     expected.extend(
         [
             "predicted_slack_s",
+            "predicted_cycle_s",
             "achieved_rate_hz",
             "state_p50_s",
             "state_p99_s",
@@ -184,6 +185,7 @@ fn a_network_grid_writes_its_coordinates_and_outcomes() {
     assert_eq!(number(easy, "late_commands"), 0.0);
     assert_eq!(number(easy, "achieved_rate_hz"), 800.0);
     assert!(number(easy, "predicted_slack_s") > 0.0);
+    assert!(number(easy, "predicted_cycle_s") < 1.0 / 800.0);
     assert!(number(easy, "controller_cpu_busy") > 0.0);
     assert!(number(easy, "state_p99_s") >= number(easy, "state_p50_s"));
     // At 20 kHz it cannot: a completed run that falls behind, differently per protocol.
@@ -192,6 +194,7 @@ fn a_network_grid_writes_its_coordinates_and_outcomes() {
     for r in [sync, latest] {
         assert_eq!(r[col("outcome")], "completed");
         assert!(number(r, "predicted_slack_s") < 0.0);
+        assert!(number(r, "predicted_cycle_s") > 1.0 / 20000.0);
         assert!(number(r, "achieved_rate_hz") < 20000.0);
         assert!(number(r, "late_commands") > 0.0);
         assert!(number(r, "unused_samples") > 0.0);

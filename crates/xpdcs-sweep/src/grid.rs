@@ -93,6 +93,9 @@ pub struct Cell {
     /// What the sweep's network keys changed in the topology, and where that puts the cell.
     pub edit: NetworkEdit,
     pub network: Coordinates,
+    /// The static model's (`check`'s) cycle, s from the sample to its last activity: the
+    /// cycle fits its period below the rate 1 / this. None when the cycle deadlocks.
+    pub predicted_cycle_s: Option<f64>,
     pub experiment: Experiment,
     pub bound: BoundTopology,
 }
@@ -476,10 +479,17 @@ impl Grid {
                                 }
                                 let bound = topology.clone().bind(&names)?;
                                 // What a run refuses at its start, refused before any cell runs.
-                                xpdcs_runtime::plan(bound.clone(), &experiment, duration_s, false)
-                                    .map_err(|e| {
-                                        plain(Path::new(&where_), "", e.to_string(), "")
-                                    })?;
+                                let plan = xpdcs_runtime::plan(
+                                    bound.clone(),
+                                    &experiment,
+                                    duration_s,
+                                    false,
+                                )
+                                .map_err(|e| plain(Path::new(&where_), "", e.to_string(), ""))?;
+                                let predicted = &plan.predicted;
+                                let predicted_cycle_s = predicted.stuck.is_empty().then(|| {
+                                    xpdcs_topology::time::seconds(predicted.busy_until_ns)
+                                });
                                 cells.push(Cell {
                                     law,
                                     omega,
@@ -488,6 +498,7 @@ impl Grid {
                                     variant: variant.map(|v| v.name.clone()),
                                     edit: edit.clone(),
                                     network: network.clone(),
+                                    predicted_cycle_s,
                                     experiment,
                                     bound,
                                 });

@@ -179,13 +179,14 @@ fn figure_cells<'a>(
         .collect()
 }
 
-/// The rate above which the static model's cycle no longer fits its period: its last
-/// command lands at (period - slack) after the sample, whatever the rate.
+/// The rate above which the static model's cycle no longer fits its period (1 / its
+/// cycle, which does not depend on the rate), from a line's first cell that has one.
 fn predicted_limit_hz(cells: &[(&Cell, &CellResult)]) -> Option<f64> {
-    cells.iter().find_map(|(c, r)| {
-        let last = 1.0 / c.network.rate_hz - r.summary.slack_s?;
-        (last > 0.0).then(|| 1.0 / last).filter(|f| f.is_finite())
-    })
+    cells
+        .iter()
+        .find_map(|(c, _)| c.predicted_cycle_s)
+        .filter(|s| *s > 0.0)
+        .map(|s| 1.0 / s)
 }
 
 /// Points (x, y) of a line, sorted by x.

@@ -8,7 +8,8 @@ use crate::runner::CellOutcome;
 
 /// One row per cell: its coordinates (the network's among them), then per joint L2 (eq. 11
 /// as printed), RMS, max |e| and the RMS of the run's second half, then the network's
-/// behaviour: the static model's slack, the achieved rate, the emulated latency of the
+/// behaviour: the static model's slack and cycle (from the sample to its last activity; the
+/// cycle fits its period if it is no longer), the achieved rate, the emulated latency of the
 /// slowest state and command channel, the largest sample-to-application delay, late
 /// commands, unused samples, the controller's CPU use, the trajectory fingerprint, and the
 /// cell's outcome (`completed`, `safe-stop`, `deadlock`, or without numbers `diverged`,
@@ -35,8 +36,8 @@ pub fn csv(grid: &Grid, results: &[CellOutcome]) -> String {
     for j in &grid.joint_names {
         let _ = write!(s, ",{j}_l2_paper,{j}_rms,{j}_max_abs,{j}_rms_settled");
     }
-    s.push_str(",predicted_slack_s,achieved_rate_hz,state_p50_s,state_p99_s,command_p50_s,command_p99_s,apply_max_s,late_commands,unused_samples,controller_cpu_busy,trajectory_fnv1a,outcome,message\n");
-    let numbers = 4 * grid.joint_names.len() + 11;
+    s.push_str(",predicted_slack_s,predicted_cycle_s,achieved_rate_hz,state_p50_s,state_p99_s,command_p50_s,command_p99_s,apply_max_s,late_commands,unused_samples,controller_cpu_busy,trajectory_fnv1a,outcome,message\n");
+    let numbers = 4 * grid.joint_names.len() + 12;
     for (i, (cell, result)) in grid.cells.iter().zip(results).enumerate() {
         let n = &cell.network;
         let _ = write!(
@@ -82,8 +83,9 @@ pub fn csv(grid: &Grid, results: &[CellOutcome]) -> String {
         // The static model has no slack for a cycle that deadlocks: an empty field.
         let _ = writeln!(
             s,
-            ",{},{:e},{},{},{},{},{:e},{},{},{:e},{},{},",
+            ",{},{},{:e},{},{},{},{},{:e},{},{},{:e},{},{},",
             optional(r.summary.slack_s),
+            optional(cell.predicted_cycle_s),
             r.summary.achieved_rate_hz,
             optional(b.state.map(|c| c.0)),
             optional(b.state.map(|c| c.1)),

@@ -83,8 +83,22 @@ const LEGEND_WIDTH: u32 = 190;
 const ABS_FLOOR: f64 = 1e-7;
 
 /// A tick label a reader of the paper reads: integers as integers, plain decimals, and
-/// powers of ten on log axes.
+/// powers of ten on log axes; three significant digits, no trailing zeros.
 fn tick(v: f64) -> String {
+    tick_to(v, 3)
+}
+
+/// A tick of an axis whose ticks are about `step` apart (0 on a log axis): as many
+/// significant digits as tell neighbours apart (1.635e-4 beside 1.64e-4), at least three.
+fn tick_on(v: f64, step: f64) -> String {
+    if step <= 0.0 || v == 0.0 || !step.is_finite() {
+        return tick(v);
+    }
+    let needed = v.abs().log10().floor() - step.log10().floor() + 1.0;
+    tick_to(v, (needed.clamp(3.0, 9.0)) as usize)
+}
+
+fn tick_to(v: f64, significant: usize) -> String {
     if v == 0.0 {
         return "0".into();
     }
@@ -93,10 +107,13 @@ fn tick(v: f64) -> String {
         return format!("{v:.0}");
     }
     if !(1e-3..1e6).contains(&a) {
-        return format!("{v:.0e}");
+        let precision = significant - 1;
+        let text = format!("{v:.precision$e}");
+        let (mantissa, exponent) = text.split_once('e').unwrap_or((&text, "0"));
+        let mantissa = mantissa.trim_end_matches('0').trim_end_matches('.');
+        return format!("{mantissa}e{exponent}");
     }
-    // Enough decimals for two significant digits, then trailing zeros trimmed.
-    let decimals = (1.0 - a.log10().floor()).max(0.0) as usize;
+    let decimals = (significant as f64 - 1.0 - a.log10().floor()).max(0.0) as usize;
     let text = format!("{v:.decimals$}");
     let text = text.trim_end_matches('0').trim_end_matches('.');
     text.to_string()
@@ -158,6 +175,12 @@ fn draw(path: &Path, figure: &Figure<'_>, panels: &[Panel]) -> Result<(), String
             .iter()
             .flat_map(|(_, p)| p.iter().map(|(_, y)| *y));
         let (y0, y1) = axis(ys, panel.scale, None);
+        // Linear axes get about ten ticks; a log axis labels its decades.
+        let step = |scale: Scale, lo: f64, hi: f64| match scale {
+            Scale::Linear => (hi - lo) / 10.0,
+            Scale::Log => 0.0,
+        };
+        let (x_step, y_step) = (step(figure.x_scale, x0, x1), step(panel.scale, y0, y1));
         let mut builder = ChartBuilder::on(area);
         builder
             .margin(12)
@@ -173,8 +196,8 @@ fn draw(path: &Path, figure: &Figure<'_>, panels: &[Panel]) -> Result<(), String
                     .y_desc(panel.y_label.as_str())
                     .label_style(("sans-serif", 13))
                     .axis_desc_style(("sans-serif", 14))
-                    .x_label_formatter(&|v| tick(*v))
-                    .y_label_formatter(&|v| tick(*v))
+                    .x_label_formatter(&|v| tick_on(*v, x_step))
+                    .y_label_formatter(&|v| tick_on(*v, y_step))
                     .max_light_lines(1)
                     .draw()
                     .map_err(|e| failed(path, e))?;
@@ -424,6 +447,10 @@ mod tests {
         assert_eq!(tick(-0.08), "-0.08");
         assert_eq!(tick(0.025), "0.025");
         assert_eq!(tick(1e-4), "1e-4");
+        assert_eq!(tick(1.65e-4), "1.65e-4");
+        assert_eq!(tick(1.7e-4), "1.7e-4");
+        assert_eq!(tick_on(1.635e-4, 2.5e-7), "1.635e-4");
+        assert_eq!(tick_on(0.5, 0.1), "0.5");
         assert_eq!(tick(2.5), "2.5");
         assert_eq!(decades(1.5e-5, 2.1e-3), (1e-5, 1e-2));
     }

@@ -355,7 +355,8 @@ pub(crate) fn figures(
     }
     if varies.topology {
         // Every topology in one figure, at the reference rate: tracking and the largest
-        // sample-to-application delay against link speed, where topologies part.
+        // sample-to-application delay against link speed, where topologies part. Linear
+        // axes: the networks differ by percents, which a decade-wide log axis hides.
         // One line per topology, unless topology x protocol is few enough lines.
         let by = if by.topology { by } else { Lines::TOPOLOGIES };
         for figure in figure_cells(grid, results, varies, by, Axis::Link, at_reference) {
@@ -375,17 +376,17 @@ pub(crate) fn figures(
             let panels = [
                 Panel {
                     y_label: format!("link 0 ({link0}) settled RMS (rad)"),
-                    scale: Scale::Log,
+                    scale: Scale::Linear,
                     series: series(&|_, r| r.settled_rms[grid.link0]),
                 },
                 Panel {
                     y_label: format!("link 1 ({link1}) settled RMS (rad)"),
-                    scale: Scale::Log,
+                    scale: Scale::Linear,
                     series: series(&|_, r| r.settled_rms[grid.link1]),
                 },
                 Panel {
                     y_label: "largest sample to command (s)".into(),
-                    scale: Scale::Log,
+                    scale: Scale::Linear,
                     series: series(&|c, r| Behaviour::of(c, &r.summary).apply_max_s),
                 },
             ];

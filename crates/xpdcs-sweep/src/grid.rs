@@ -413,11 +413,15 @@ impl Grid {
                         }
                         edit.apply(&mut doc);
                         let text = toml::to_string(&doc).expect("a TOML table serializes");
+                        let cell: Vec<String> = [edit.label()]
+                            .into_iter()
+                            .chain(variant.map(|v| format!("variant '{}'", v.name)))
+                            .filter(|p| !p.is_empty())
+                            .collect();
                         let where_ = format!(
-                            "{} (sweep cell: {}{})",
+                            "{} (sweep cell: {})",
                             topology_path.display(),
-                            edit.label(),
-                            variant.map_or(String::new(), |v| format!(", variant '{}'", v.name)),
+                            cell.join(", ")
                         );
                         Topology::from_str(&text, topology_path).map_err(|e| ConfigError {
                             file: PathBuf::from(&where_),

@@ -54,12 +54,16 @@ enum Command {
     /// Run a grid of experiments in parallel and write up the paper's figures 4-6.
     ///
     /// The grid is the experiment file's [sweep] table: laws, omegas, durations,
-    /// topologies and variants (any keys of the file, e.g. drives, gains, payloads). Each
-    /// cell runs inline on its own core and deterministically. Writes results.csv,
-    /// results.md and SVG figures (fig4: link 0's error against time per law; fig5/fig6:
-    /// each law's L2 norm of link 0 / link 1 against omega) into --out. Every cell is checked
-    /// before any runs; a cell that fails is a row with its message; SIGINT or SIGTERM stops
-    /// the sweep and writes the finished cells.
+    /// topologies, the network (rate_hz, link_mbps, protocol.channel/depth/exchange,
+    /// node.NAME.cpu: topology keys overridden per cell) and variants (any keys of the
+    /// file, e.g. drives, gains, payloads, topology.KEY). Each cell runs inline on its own
+    /// core and deterministically. Writes results.csv, results.md and SVG figures (fig4:
+    /// link 0's error against time per law; fig5/fig6: each law's L2 norm of link 0 / link 1
+    /// against omega; for a network grid: error and achieved rate against the control rate,
+    /// latency against link speed, the topologies side by side) into --out. Every cell is
+    /// checked before any runs; a cell that deadlocks, falls behind or fails is a row with
+    /// its outcome; SIGINT or SIGTERM stops the sweep and writes the finished cells.
+    /// configs/network-study.toml is the network study (docs/CONFIG.md lists every key).
     Sweep(commands::sweep::SweepArgs),
     /// One transputer of a process-isolated run; `xpdcs run --isolation process` starts these.
     #[command(hide = true)]

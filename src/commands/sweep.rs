@@ -12,7 +12,7 @@ use super::progress::{Bar, with_bar};
 
 #[derive(Debug, Args)]
 pub struct SweepArgs {
-    /// An experiment file with a [sweep] table (configs/fig4.toml, configs/fig5.toml).
+    /// An experiment file with a [sweep] table (configs/fig5.toml, configs/network-study.toml).
     pub config: PathBuf,
     /// Where the CSV, the Markdown table and the figures go [default: sweeps/<config name>].
     #[arg(long, value_name = "DIR")]

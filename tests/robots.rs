@@ -66,3 +66,48 @@ fn every_robot_config_sweeps_its_laws() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Foxglove's 3D panel draws the arm from `/robot_description`: every link a joint moves has
+/// a visual with a size and a colour, read back by a standard URDF parser (urdf-rs).
+#[test]
+fn every_moving_link_of_every_robot_has_a_visual() {
+    for robot in ["gmf_a500", "planar3", "puma560"] {
+        let path = format!("configs/robots/{robot}.urdf");
+        let urdf = urdf_rs::read_file(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+        let colours: std::collections::HashMap<&str, &urdf_rs::Material> = urdf
+            .materials
+            .iter()
+            .map(|m| (m.name.as_str(), m))
+            .collect();
+        let moving: Vec<&str> = urdf
+            .joints
+            .iter()
+            .filter(|j| !matches!(j.joint_type, urdf_rs::JointType::Fixed))
+            .map(|j| j.child.link.as_str())
+            .collect();
+        assert!(!moving.is_empty(), "{path}");
+        for name in moving {
+            let link = urdf.links.iter().find(|l| l.name == name).unwrap();
+            assert!(!link.visual.is_empty(), "{path}: link {name} has no visual");
+            for visual in &link.visual {
+                let sized = match &visual.geometry {
+                    urdf_rs::Geometry::Box { size } => size.iter().all(|s| *s > 0.0),
+                    urdf_rs::Geometry::Cylinder { radius, length } => {
+                        *radius > 0.0 && *length > 0.0
+                    }
+                    urdf_rs::Geometry::Sphere { radius } => *radius > 0.0,
+                    other => panic!("{path}: link {name}: {other:?} needs a mesh file"),
+                };
+                assert!(sized, "{path}: link {name}: a visual without a size");
+                let material = visual.material.as_ref().expect("a material");
+                let colour = colours
+                    .get(material.name.as_str())
+                    .and_then(|m| m.color.as_ref())
+                    .unwrap_or_else(|| {
+                        panic!("{path}: link {name}: no colour for '{}'", material.name)
+                    });
+                assert!(colour.rgba.iter().all(|c| (0.0..=1.0).contains(c)));
+            }
+        }
+    }
+}

@@ -37,7 +37,20 @@
     a2 = m2 l1 lc2 = 0.84 kg m^2,  a3 = I2 + m2 lc2^2 = 0.541 kg m^2.
 -->
 <robot name="gmf_a500">
-  <link name="base_link"/>
+  <!-- Colours of the visuals (drawn by Foxglove's 3D panel from /robot_description); the
+       visuals are sized from each link's length and play no part in the dynamics. -->
+  <material name="grey"><color rgba="0.55 0.57 0.60 1"/></material>
+  <material name="orange"><color rgba="0.95 0.55 0.15 1"/></material>
+  <material name="blue"><color rgba="0.20 0.40 0.75 1"/></material>
+  <material name="dark"><color rgba="0.15 0.15 0.18 1"/></material>
+
+  <link name="base_link">
+    <visual>
+      <origin xyz="0 0 0.30" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.12" length="0.60"/></geometry>
+      <material name="dark"/>
+    </visual>
+  </link>
 
   <joint name="shoulder" type="revolute">
     <parent link="base_link"/>
@@ -48,6 +61,16 @@
   </joint>
 
   <link name="upper_arm">
+    <visual>
+      <origin xyz="0.20 0 0.05" rpy="0 0 0"/>
+      <geometry><box size="0.52 0.16 0.10"/></geometry>
+      <material name="orange"/>
+    </visual>
+    <visual>
+      <origin xyz="0 0 0.05" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.09" length="0.14"/></geometry>
+      <material name="dark"/>
+    </visual>
     <inertial>
       <origin xyz="0.28 0 0" rpy="0 0 0"/>
       <mass value="20.0"/>
@@ -64,6 +87,16 @@
   </joint>
 
   <link name="forearm">
+    <visual>
+      <origin xyz="0.15 0 0.14" rpy="0 0 0"/>
+      <geometry><box size="0.38 0.12 0.08"/></geometry>
+      <material name="blue"/>
+    </visual>
+    <visual>
+      <origin xyz="0 0 0.12" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.07" length="0.10"/></geometry>
+      <material name="dark"/>
+    </visual>
     <inertial>
       <origin xyz="0.21 0 0" rpy="0 0 0"/>
       <mass value="10.0"/>
@@ -78,5 +111,11 @@
     <origin xyz="0.30 0 0" rpy="0 0 0"/>
   </joint>
 
-  <link name="tool_flange"/>
+  <link name="tool_flange">
+    <visual>
+      <origin xyz="0 0 0.05" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.025" length="0.30"/></geometry>
+      <material name="grey"/>
+    </visual>
+  </link>
 </robot>

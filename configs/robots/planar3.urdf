@@ -16,7 +16,20 @@
   arm moves in the horizontal plane, so gravity exerts no torque.
 -->
 <robot name="planar3">
-  <link name="base_link"/>
+  <!-- Colours of the visuals (drawn by Foxglove's 3D panel from /robot_description); the
+       visuals are sized from each link's length and play no part in the dynamics. -->
+  <material name="grey"><color rgba="0.55 0.57 0.60 1"/></material>
+  <material name="orange"><color rgba="0.95 0.55 0.15 1"/></material>
+  <material name="blue"><color rgba="0.20 0.40 0.75 1"/></material>
+  <material name="dark"><color rgba="0.15 0.15 0.18 1"/></material>
+
+  <link name="base_link">
+    <visual>
+      <origin xyz="0 0 -0.04" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.05"/></geometry>
+      <material name="dark"/>
+    </visual>
+  </link>
 
   <joint name="joint1" type="continuous">
     <parent link="base_link"/>
@@ -26,6 +39,11 @@
     <limit effort="100" velocity="10"/>
   </joint>
   <link name="link1">
+    <visual>
+      <origin xyz="0.20 0 0" rpy="0 0 0"/>
+      <geometry><box size="0.40 0.05 0.03"/></geometry>
+      <material name="orange"/>
+    </visual>
     <inertial>
       <origin xyz="0.40 0 0" rpy="0 0 0"/>
       <mass value="3.0"/>
@@ -41,6 +59,11 @@
     <limit effort="60" velocity="10"/>
   </joint>
   <link name="link2">
+    <visual>
+      <origin xyz="0.15 0 0.03" rpy="0 0 0"/>
+      <geometry><box size="0.30 0.04 0.03"/></geometry>
+      <material name="blue"/>
+    </visual>
     <inertial>
       <origin xyz="0.30 0 0" rpy="0 0 0"/>
       <mass value="2.0"/>
@@ -56,6 +79,11 @@
     <limit effort="30" velocity="10"/>
   </joint>
   <link name="link3">
+    <visual>
+      <origin xyz="0.10 0 0.06" rpy="0 0 0"/>
+      <geometry><box size="0.20 0.03 0.03"/></geometry>
+      <material name="orange"/>
+    </visual>
     <inertial>
       <origin xyz="0.20 0 0" rpy="0 0 0"/>
       <mass value="1.0"/>
@@ -68,5 +96,11 @@
     <child link="tool"/>
     <origin xyz="0.20 0 0" rpy="0 0 0"/>
   </joint>
-  <link name="tool"/>
+  <link name="tool">
+    <visual>
+      <origin xyz="0 0 0.06" rpy="0 0 0"/>
+      <geometry><sphere radius="0.02"/></geometry>
+      <material name="grey"/>
+    </visual>
+  </link>
 </robot>

@@ -28,7 +28,20 @@
   used by the rigid-body dynamics. Frame 0 has z up, so gravity is (0, 0, -9.80665).
 -->
 <robot name="puma560">
-  <link name="base_link"/>
+  <!-- Colours of the visuals (drawn by Foxglove's 3D panel from /robot_description); the
+       visuals are sized from each link's length and play no part in the dynamics. -->
+  <material name="grey"><color rgba="0.55 0.57 0.60 1"/></material>
+  <material name="orange"><color rgba="0.95 0.55 0.15 1"/></material>
+  <material name="blue"><color rgba="0.20 0.40 0.75 1"/></material>
+  <material name="dark"><color rgba="0.15 0.15 0.18 1"/></material>
+
+  <link name="base_link">
+    <visual>
+      <origin xyz="0 0 -0.33" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.10" length="0.66"/></geometry>
+      <material name="dark"/>
+    </visual>
+  </link>
 
   <joint name="waist" type="revolute">
     <parent link="base_link"/>
@@ -38,6 +51,16 @@
     <limit lower="-2.7925" upper="2.7925" effort="97.6" velocity="8"/>
   </joint>
   <link name="link1">
+    <visual>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.09" length="0.20"/></geometry>
+      <material name="grey"/>
+    </visual>
+    <visual>
+      <origin xyz="0 0.12 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.2435"/></geometry>
+      <material name="grey"/>
+    </visual>
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="1.0"/>
@@ -53,6 +76,11 @@
     <limit lower="-0.7854" upper="3.9270" effort="186.4" velocity="8"/>
   </joint>
   <link name="link2">
+    <visual>
+      <origin xyz="0.2159 0 0" rpy="0 0 0"/>
+      <geometry><box size="0.55 0.14 0.12"/></geometry>
+      <material name="orange"/>
+    </visual>
     <inertial>
       <origin xyz="0.068 0.006 -0.016" rpy="0 0 0"/>
       <mass value="17.4"/>
@@ -68,6 +96,16 @@
     <limit lower="-3.9270" upper="0.7854" effort="89.4" velocity="8"/>
   </joint>
   <link name="link3">
+    <visual>
+      <origin xyz="-0.0203 -0.2166 0" rpy="0 0 0"/>
+      <geometry><box size="0.08 0.4331 0.08"/></geometry>
+      <material name="orange"/>
+    </visual>
+    <visual>
+      <origin xyz="0 0 -0.0934" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.12"/></geometry>
+      <material name="grey"/>
+    </visual>
     <inertial>
       <origin xyz="0 -0.070 0.014" rpy="0 0 0"/>
       <mass value="4.8"/>
@@ -83,6 +121,11 @@
     <limit lower="-1.9199" upper="2.9671" effort="24.2" velocity="10"/>
   </joint>
   <link name="link4">
+    <visual>
+      <origin xyz="0 0 -0.03" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.04" length="0.06"/></geometry>
+      <material name="blue"/>
+    </visual>
     <inertial>
       <origin xyz="0 0 -0.019" rpy="0 0 0"/>
       <mass value="0.82"/>
@@ -98,6 +141,11 @@
     <limit lower="-1.7453" upper="1.7453" effort="20.1" velocity="10"/>
   </joint>
   <link name="link5">
+    <visual>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.035"/></geometry>
+      <material name="blue"/>
+    </visual>
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.34"/>
@@ -113,6 +161,11 @@
     <limit lower="-4.6426" upper="4.6426" effort="21.3" velocity="10"/>
   </joint>
   <link name="link6">
+    <visual>
+      <origin xyz="0 0 0.056" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.03" length="0.02"/></geometry>
+      <material name="dark"/>
+    </visual>
     <inertial>
       <origin xyz="0 0 0.032" rpy="0 0 0"/>
       <mass value="0.09"/>

@@ -65,6 +65,13 @@ enum Command {
     /// its outcome; SIGINT or SIGTERM stops the sweep and writes the finished cells.
     /// configs/network-study.toml is the network study (docs/CONFIG.md lists every key).
     Sweep(commands::sweep::SweepArgs),
+    /// Write a run log's messages as CSV, one file per topic and one row per message.
+    ///
+    /// Each row starts with time_s, the message's virtual time in seconds, and goes on
+    /// with its fields flattened (objects by key, arrays by index: joints.0.position). A
+    /// field a message lacks is an empty cell. The log's structure is checked first, as
+    /// `report` does; exits 2 on a damaged log or a topic the log does not have.
+    Export(commands::export::ExportArgs),
     /// One transputer of a process-isolated run; `xpdcs run --isolation process` starts these.
     #[command(hide = true)]
     Node(commands::run::NodeArgs),
@@ -84,6 +91,7 @@ fn main() -> ExitCode {
         Command::Node(args) => commands::run::node(&args),
         Command::Report(args) => commands::report::run(&args),
         Command::Sweep(args) => commands::sweep::run(&args),
+        Command::Export(args) => commands::export::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

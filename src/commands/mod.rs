@@ -1,6 +1,7 @@
 //! One module per subcommand; each returns a [`CliError`] that knows its exit code.
 
 pub mod check;
+pub mod export;
 pub mod model;
 pub mod progress;
 pub mod report;

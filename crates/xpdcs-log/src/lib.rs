@@ -10,6 +10,7 @@
 //!   panic (the queue closes and the logger finishes what it has).
 
 pub mod check;
+pub mod export;
 mod records;
 pub mod schema;
 mod writer;

@@ -72,6 +72,13 @@ enum Command {
     /// field a message lacks is an empty cell. The log's structure is checked first, as
     /// `report` does; exits 2 on a damaged log or a topic the log does not have.
     Export(commands::export::ExportArgs),
+    /// Rebuild a finished, readable log from one a killed run left unfinished.
+    ///
+    /// A run killed with SIGKILL leaves its log as `.NAME.PID-N.partial`, without the
+    /// summary that many readers start from. Every complete record before the first
+    /// missing or damaged byte is kept (the logger closes a chunk each simulated second);
+    /// `report` reads the result as a partial run.
+    Recover(commands::recover::RecoverArgs),
     /// One transputer of a process-isolated run; `xpdcs run --isolation process` starts these.
     #[command(hide = true)]
     Node(commands::run::NodeArgs),
@@ -92,6 +99,7 @@ fn main() -> ExitCode {
         Command::Report(args) => commands::report::run(&args),
         Command::Sweep(args) => commands::sweep::run(&args),
         Command::Export(args) => commands::export::run(&args),
+        Command::Recover(args) => commands::recover::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -273,13 +273,13 @@ fn a_diverging_run_fails_and_leaves_its_log() {
     assert!(printed.get("joints").is_none());
     let counts = read_log(&log);
     assert!(counts["/joint_states"] > 0, "{counts:?}");
-    let report = xpdcs(&["report", log.to_str().unwrap()]);
-    assert_eq!(report.status.code(), Some(2));
-    assert!(
-        stderr(&report).contains("the run did not complete"),
-        "{}",
-        stderr(&report)
-    );
+    // Without its end-of-run records the log reads as a partial run, marked so.
+    let report = xpdcs(&["report", log.to_str().unwrap(), "--json"]);
+    assert!(report.status.success(), "{}", stderr(&report));
+    let partial: serde_json::Value = serde_json::from_slice(&report.stdout).unwrap();
+    assert_eq!(partial["partial"], true);
+    assert_eq!(partial["outcome"], "interrupted");
+    assert!(partial["cycles"].as_u64().unwrap() > 0);
     for f in [config, log] {
         std::fs::remove_file(f).ok();
     }

@@ -4,6 +4,7 @@ pub mod check;
 pub mod export;
 pub mod model;
 pub mod progress;
+pub mod recover;
 pub mod report;
 pub mod run;
 pub mod sweep;

@@ -120,6 +120,17 @@ fn records(
         let len = u64::from_le_bytes(head[1..9].try_into().expect("8 bytes"));
         let start = at + 9;
         let left = (data.len() - start) as u64;
+        if len == u64::MAX {
+            // The writer's placeholder for a chunk it is still writing: the run was killed
+            // mid-chunk, the file is cut there.
+            return Err((
+                at,
+                true,
+                format!(
+                    "a record (opcode {opcode:#04x}) still being written, its length not yet filled in"
+                ),
+            ));
+        }
         if len > MAX_CHUNK_BYTES {
             // No record of a log is this long: a damaged length, not a cut file.
             return Err((

@@ -12,6 +12,7 @@
 pub mod check;
 pub mod export;
 mod records;
+pub mod recover;
 pub mod schema;
 mod writer;
 

@@ -53,7 +53,7 @@ pub(crate) struct Writer {
 }
 
 /// `dir/.name.<pid>-<n>.partial`, beside the log so that the rename stays on one file system.
-fn partial_path(path: &Path) -> PathBuf {
+pub(crate) fn partial_path(path: &Path) -> PathBuf {
     static SERIAL: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let n = SERIAL.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let name = path

@@ -122,7 +122,27 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
     if cycles == 0 {
         return Err("no /tracking_error messages: is this an xpdcs run log?".to_string());
     }
-    let end = end.ok_or_else(|| "no /run/end record: the run did not complete (its cycles are still readable with any MCAP viewer)".to_string())?;
+    // A killed run's log, recovered, has its cycles but not the end-of-run records: its
+    // summary is partial, what only the end knows left empty.
+    let partial = end.is_none();
+    let duration_s = cycles as f64 / rate_hz;
+    let end = end.unwrap_or_else(|| RunEnd {
+        wall_s: 0.0,
+        realtime_factor: 0.0,
+        slack_s: None,
+        predicted_fits: false,
+        achieved_rate_hz: applied as f64 / names.len().max(1) as f64 / duration_s,
+        unused_samples: 0,
+        skipped_samples: 0,
+        trajectory_fnv1a: String::new(),
+        deadlock: None,
+        apply_s: vec![[0.0; 3]; names.len()],
+        saturated_commands: vec![0; names.len()],
+        stale_states: vec![0; names.len()],
+        outcome: crate::summary::Outcome::Interrupted,
+        faults: Vec::new(),
+        safety: Vec::new(),
+    });
     let per_joint = [
         end.apply_s.len(),
         end.saturated_commands.len(),
@@ -137,7 +157,6 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
     jitter.sort_unstable();
     let realtime = pacing == "realtime";
     let jitter_at = |p: f64| realtime.then(|| quantile(&jitter, p) as f64 * 1e-9);
-    let duration_s = cycles as f64 / rate_hz;
     Ok(Summary {
         topology: get("topology")?,
         robot: get("robot")?,
@@ -185,6 +204,7 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
         trajectory_fnv1a: end.trajectory_fnv1a,
         log_file: Some(log.display().to_string()),
         log_messages: Some(counts),
+        partial,
     })
 }
 

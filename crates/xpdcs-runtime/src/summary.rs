@@ -232,6 +232,10 @@ pub struct Summary {
     pub log_file: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub log_messages: Option<std::collections::BTreeMap<String, u64>>,
+    /// `report` on a log without its end-of-run records (a killed run, recovered): the
+    /// tracking and schedule are the log's, the network's figures and the outcome unknown.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub partial: bool,
 }
 
 /// Everything a summary is made from.
@@ -514,6 +518,7 @@ impl Summary {
             },
             log_file: None,
             log_messages: None,
+            partial: false,
             trajectory_fnv1a: format!(
                 "{:016x}",
                 fingerprint(record.true_q.iter().chain(&record.commanded))
@@ -556,6 +561,13 @@ impl Summary {
     pub fn to_text(&self) -> String {
         use std::fmt::Write as _;
         let mut s = String::new();
+        if self.partial {
+            let _ = writeln!(
+                s,
+                "PARTIAL: the log has no end-of-run records (the run was killed or interrupted): tracking and schedule are of the {:.3} s it holds; latency, links, CPUs and the outcome are unknown",
+                self.duration_s
+            );
+        }
         let _ = writeln!(
             s,
             "{} on '{}' ({} joints), {} over {:.3} s: {} cycles at {} Hz, {} isolation, {} pacing",

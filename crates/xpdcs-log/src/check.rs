@@ -120,7 +120,7 @@ fn records(
         let len = u64::from_le_bytes(head[1..9].try_into().expect("8 bytes"));
         let start = at + 9;
         let left = (data.len() - start) as u64;
-        if len == u64::MAX {
+        if len == u64::MAX && opcode == op::CHUNK {
             // The writer's placeholder for a chunk it is still writing: the run was killed
             // mid-chunk, the file is cut there.
             return Err((

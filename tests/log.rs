@@ -51,8 +51,72 @@ fn a_run_log_reads_back_with_every_message() {
     let messages = counts["/net/messages"];
     assert!((6 * 1998..=6 * 2000).contains(&messages), "{messages}");
     assert_eq!(counts.get("/robot_description"), Some(&1));
+    assert_eq!(counts.get("/tf_static"), Some(&1));
     assert_eq!(counts.get("/net/nodes"), Some(&4));
     assert_eq!(counts.get("/run/end"), Some(&1));
+}
+
+/// What plotting tools and the 3D panel need: every message of the project's own topics
+/// carries its virtual time as `timestamp` (equal to its log time, which equals its publish
+/// time); the tool flange's fixed transform is on `/tf_static` once, not on `/tf`; ANLCT's
+/// layout is its channel's metadata, not a field of its 800 messages per second.
+#[test]
+fn timestamps_static_frames_and_the_layout_are_written_once() {
+    let path = std::env::temp_dir().join(format!("xpdcs-log-stamps-{}.mcap", std::process::id()));
+    let out = xpdcs(&[
+        "run",
+        "topologies/star.toml",
+        "--law",
+        "anlct",
+        "--duration",
+        "0.5",
+        "--out",
+        path.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::remove_file(&path).ok();
+    let mut stamped = 0;
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        assert_eq!(message.publish_time, message.log_time);
+        let v: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
+        let topic = message.channel.topic.as_str();
+        let frames = |v: &serde_json::Value| -> Vec<String> {
+            v["transforms"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|t| t["child_frame_id"].as_str().unwrap().to_string())
+                .collect()
+        };
+        match topic {
+            "/tf" => assert_eq!(frames(&v), ["upper_arm", "forearm"]),
+            "/tf_static" => {
+                assert_eq!(frames(&v), ["tool_flange"]);
+                assert_eq!(message.log_time, xpdcs_log::EPOCH_NS);
+            }
+            "/robot_description" => assert!(v.get("timestamp").is_none()),
+            _ => {
+                let t = v["timestamp"]
+                    .as_f64()
+                    .unwrap_or_else(|| panic!("{topic}: {v}"));
+                let log_s = (message.log_time - xpdcs_log::EPOCH_NS) as f64 * 1e-9;
+                assert!((t - log_s).abs() < 1e-12, "{topic}: {t} vs {log_s}");
+                stamped += 1;
+            }
+        }
+        if topic == "/anlct/params" {
+            assert!(v.get("layout").is_none());
+            let layout = &message.channel.metadata["layout"];
+            assert!(!layout.is_empty());
+        }
+    }
+    assert!(stamped > 5 * 400, "{stamped}");
 }
 
 /// SIGINT and SIGTERM end a run with an error and a finished, readable log.
@@ -185,7 +249,13 @@ fn every_message_is_logged_hop_by_hop() {
                     *crossings.entry(link.to_string()).or_default() += 1;
                 }
             }
-            "/net/links" => links.push(v),
+            "/net/links" => {
+                // The log's record is the summary's, stamped with its virtual time.
+                let mut v = v;
+                assert!(v["timestamp"].is_number());
+                v.as_object_mut().unwrap().remove("timestamp");
+                links.push(v)
+            }
             _ => {}
         }
     }

@@ -42,6 +42,8 @@ pub struct FrameTransform {
     pub translation: [f64; 3],
     /// x, y, z, w
     pub rotation: [f64; 4],
+    /// Welded to its parent (a fixed joint): published once, on `/tf_static`.
+    pub fixed: bool,
 }
 
 /// What the file holds besides the records.

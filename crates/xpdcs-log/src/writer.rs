@@ -114,14 +114,22 @@ impl Writer {
         }
         if header.kinematics.is_some() {
             topics.push(schema::TF);
+            topics.push(schema::TF_STATIC);
         }
         let mut channels = Vec::new();
         for (topic, name, json_schema) in topics {
             let schema = mcap
                 .add_schema(name, "jsonschema", json_schema.as_bytes())
                 .map_err(|e| error(path, e))?;
+            // ANLCT's layout once, in its channel's metadata, not in each of its messages.
+            let metadata: BTreeMap<String, String> = match &header.estimates {
+                Some((_, layout)) if topic == schema::PARAMS.0 => {
+                    BTreeMap::from([("layout".to_string(), layout.clone())])
+                }
+                _ => BTreeMap::new(),
+            };
             let channel = mcap
-                .add_channel(schema, topic, "json", &BTreeMap::new())
+                .add_channel(schema, topic, "json", &metadata)
                 .map_err(|e| error(path, e))?;
             channels.push((topic, channel));
         }
@@ -156,8 +164,7 @@ impl Writer {
     ) -> Result<(), LogError> {
         // One buffer for every message: serialization allocates nothing once it has grown.
         let mut bytes = std::mem::take(&mut self.buffer);
-        bytes.clear();
-        let written = serde_json::to_writer(&mut bytes, value)
+        let written = serialize(&mut bytes, topic, t_ns, value)
             .map_err(|e| error(&self.path, e))
             .and_then(|()| self.write_bytes(topic, t_ns, &bytes));
         self.buffer = bytes;
@@ -272,18 +279,28 @@ impl Writer {
         if let Some(kinematics) = &mut self.kinematics {
             kinematics(&r.true_position, &mut self.frames);
             let stamp = json!({ "sec": (EPOCH_NS + t) / 1_000_000_000, "nsec": (EPOCH_NS + t) % 1_000_000_000 });
-            let transforms: Vec<Value> = self
-                .frames
-                .iter()
-                .map(|f| {
-                    json!({
-                        "timestamp": stamp, "parent_frame_id": f.parent, "child_frame_id": f.child,
-                        "translation": {"x": f.translation[0], "y": f.translation[1], "z": f.translation[2]},
-                        "rotation": {"x": f.rotation[0], "y": f.rotation[1], "z": f.rotation[2], "w": f.rotation[3]},
+            let transforms = |frames: &[FrameTransform], fixed: bool| -> Vec<Value> {
+                frames
+                    .iter()
+                    .filter(|f| f.fixed == fixed)
+                    .map(|f| {
+                        json!({
+                            "timestamp": stamp, "parent_frame_id": f.parent, "child_frame_id": f.child,
+                            "translation": {"x": f.translation[0], "y": f.translation[1], "z": f.translation[2]},
+                            "rotation": {"x": f.rotation[0], "y": f.rotation[1], "z": f.rotation[2], "w": f.rotation[3]},
+                        })
                     })
-                })
-                .collect();
-            self.write(schema::TF.0, t, &json!({ "transforms": transforms }))?;
+                    .collect()
+            };
+            // A frame welded to its parent is published once, at the first sample.
+            if r.cycle == 0 {
+                let fixed = transforms(&self.frames, true);
+                if !fixed.is_empty() {
+                    self.write(schema::TF_STATIC.0, t, &json!({ "transforms": fixed }))?;
+                }
+            }
+            let moving = transforms(&self.frames, false);
+            self.write(schema::TF.0, t, &json!({ "transforms": moving }))?;
         }
         if (r.cycle + 1).is_multiple_of(self.flush_every) {
             // Closes the chunk: what a SIGKILL can lose is bounded by one simulated second.
@@ -350,19 +367,26 @@ impl Writer {
         };
         // The record borrows the header's labels: serialize it into the buffer taken out.
         let mut bytes = std::mem::take(&mut self.buffer);
-        bytes.clear();
-        serde_json::to_writer(&mut bytes, &value).map_err(|e| error(&self.path, e))?;
+        serialize(&mut bytes, schema::MESSAGES.0, m.delivered_ns, &value)
+            .map_err(|e| error(&self.path, e))?;
         let written = self.write_bytes(schema::MESSAGES.0, m.delivered_ns, &bytes);
         self.buffer = bytes;
         written
     }
 
     fn estimates(&mut self, r: &EstimatesRecord) -> Result<(), LogError> {
-        let layout = match &self.estimates {
-            Some((_, layout)) => layout.clone(),
-            None => return Err(LogError("estimates for a log without them".into())),
+        if self.estimates.is_none() {
+            return Err(LogError("estimates for a log without them".into()));
+        }
+        #[derive(serde::Serialize)]
+        struct Params<'a> {
+            cycle: u64,
+            theta: &'a [f64],
+        }
+        let value = Params {
+            cycle: r.cycle,
+            theta: &r.values,
         };
-        let value = json!({ "cycle": r.cycle, "layout": layout, "theta": r.values });
         self.write(schema::PARAMS.0, r.t_ns, &value)
     }
 
@@ -454,4 +478,43 @@ impl serde::Serialize for ByJoint<'_> {
         }
         map.end()
     }
+}
+
+/// Serialize `value` (a JSON object) into `bytes`. The project's own topics get a leading
+/// `timestamp`, the message's virtual time in s from the first sample, which plotting tools
+/// can take as the time axis; the well-known schemas (`foxglove.FrameTransforms`,
+/// `std_msgs/String`) are written as their schemas define them.
+fn serialize(
+    bytes: &mut Vec<u8>,
+    topic: &str,
+    t_ns: u64,
+    value: &impl serde::Serialize,
+) -> Result<(), serde_json::Error> {
+    use std::io::Write as _;
+    bytes.clear();
+    if schema::WELL_KNOWN.contains(&topic) {
+        return serde_json::to_writer(&mut *bytes, value);
+    }
+    // The exact decimal of the integer nanoseconds: no rounding through a float.
+    let _ = write!(
+        bytes,
+        "{{\"timestamp\":{}.{:09}",
+        t_ns / 1_000_000_000,
+        t_ns % 1_000_000_000
+    );
+    let at = bytes.len();
+    serde_json::to_writer(&mut *bytes, value)?;
+    match &bytes[at..] {
+        b"{}" => {
+            bytes.truncate(at);
+            bytes.push(b'}');
+        }
+        [b'{', ..] => bytes[at] = b',',
+        _ => {
+            return Err(serde::ser::Error::custom(format!(
+                "a message of {topic} is not a JSON object"
+            )));
+        }
+    }
+    Ok(())
 }

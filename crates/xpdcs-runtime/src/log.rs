@@ -60,7 +60,8 @@ pub fn create(
             urdf.clone(),
         ),
     ];
-    // /tf: each URDF link in its parent link's frame, so the 3-D panel moves the model.
+    // /tf: each URDF link in its parent link's frame, so the 3-D panel moves the model;
+    // the frames a fixed joint welds to their parent go once to /tf_static.
     let kinematics_robot = robot.clone();
     let mut ws = kinematics_robot.workspace();
     let kinematics = Box::new(move |q: &[f64], out: &mut Vec<FrameTransform>| {
@@ -82,6 +83,8 @@ pub fn create(
                 child: link.name.clone(),
                 translation: [t.x, t.y, t.z],
                 rotation: [r.i, r.j, r.k, r.w],
+                // On the same moving body (or both on the base): a constant transform.
+                fixed: kinematics_robot.links[p].body == link.body,
             });
         }
     });

@@ -126,9 +126,7 @@ fn records(
             return Err((
                 at,
                 true,
-                format!(
-                    "a record (opcode {opcode:#04x}) still being written, its length not yet filled in"
-                ),
+                "a chunk still being written, its length not yet filled in".to_string(),
             ));
         }
         if len > MAX_CHUNK_BYTES {

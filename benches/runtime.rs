@@ -27,6 +27,7 @@ fn once(e: &Experiment, isolation: IsolationMode, seconds: f64) -> xpdcs_runtime
         log: None,
         launcher: None,
         stall: xpdcs_runtime::DEFAULT_STALL,
+        log_selection: Default::default(),
         progress: None,
     };
     xpdcs_runtime::run(t.bind(&names).unwrap(), e, options)
@@ -84,6 +85,7 @@ fn runtime(c: &mut Criterion) {
             log,
             launcher: None,
             stall: xpdcs_runtime::DEFAULT_STALL,
+            log_selection: Default::default(),
             progress: None,
         };
         xpdcs_runtime::run(t.clone().bind(&names).unwrap(), &e, options)

@@ -277,3 +277,64 @@ fn every_message_is_logged_hop_by_hop() {
         "the run printed what it logged"
     );
 }
+
+/// `--log-topics` and `--log-every` thin the high-rate topics and nothing else; `report`
+/// refuses a thinned log by name instead of summing a tenth of the samples.
+#[test]
+fn a_thinned_log_keeps_what_was_asked_and_every_end_record() {
+    let path = std::env::temp_dir().join(format!("xpdcs-log-thin-{}.mcap", std::process::id()));
+    let out = xpdcs(&[
+        "run",
+        "topologies/star.toml",
+        "--duration",
+        "2",
+        "--log-topics",
+        "/joint_states,/tracking_error,/net/messages",
+        "--log-every",
+        "10",
+        "--out",
+        path.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let counts = read_log(&path);
+    assert_eq!(counts["/joint_states"], 160, "every 10th of 1600 cycles");
+    assert_eq!(counts["/tracking_error"], 160);
+    assert!(
+        (4 * 159..=4 * 160).contains(&counts["/net/messages"]),
+        "{counts:?}"
+    );
+    for gone in ["/reference", "/torque", "/sched/cycle", "/tf"] {
+        assert!(!counts.contains_key(gone), "{gone}: {counts:?}");
+    }
+    for kept in [
+        "/robot_description",
+        "/tf_static",
+        "/net/latency",
+        "/net/links",
+        "/net/nodes",
+        "/run/end",
+    ] {
+        assert!(counts.contains_key(kept), "{kept}: {counts:?}");
+    }
+    let report = xpdcs(&["report", path.to_str().unwrap()]);
+    assert_eq!(report.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&report.stderr).contains("--log-every 10"));
+    std::fs::remove_file(&path).ok();
+    for bad in [["--log-every", "0"], ["--log-topics", "/run/end"]] {
+        let out = xpdcs(&[
+            "run",
+            "topologies/star.toml",
+            bad[0],
+            bad[1],
+            "--out",
+            path.to_str().unwrap(),
+        ]);
+        assert_eq!(out.status.code(), Some(2), "{bad:?}");
+        assert!(!path.exists());
+    }
+}

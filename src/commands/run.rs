@@ -56,6 +56,14 @@ pub struct RunArgs {
     /// schedule, /tf and the robot description) for Foxglove, Lichtblick or PlotJuggler.
     #[arg(long, value_name = "FILE.mcap")]
     pub out: Option<PathBuf>,
+    /// Log only these of the high-rate topics (/joint_states, /reference, /tracking_error,
+    /// /torque, /sched/cycle, /tf, /net/messages, /anlct/params), e.g.
+    /// /joint_states,/tracking_error; the once-only and end-of-run topics are always written.
+    #[arg(long, value_delimiter = ',', value_name = "TOPICS", requires = "out")]
+    pub log_topics: Option<Vec<String>>,
+    /// Log the high-rate topics' messages of every Nth cycle only (1 to 1000000) [default: 1].
+    #[arg(long, value_name = "N", requires = "out")]
+    pub log_every: Option<u64>,
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -260,6 +268,11 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             &[&args.topology, &config, &experiment.robot_path],
         )?;
     }
+    let log_selection = xpdcs_log::selection::Selection {
+        topics: args.log_topics.clone(),
+        every: args.log_every.unwrap_or(1),
+    };
+    log_selection.check().map_err(CliError::Input)?;
     let options = RunOptions {
         isolation: match args.isolation {
             IsolationArg::Inline => IsolationMode::Inline,
@@ -277,6 +290,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             .transpose()?,
         progress: Some(Progress::default()),
         stall: std::time::Duration::from_secs_f64(args.stall_timeout),
+        log_selection,
     };
     // The run's own start-up checks, first: a refused run prints only its error.
     let duration = args.duration.unwrap_or(experiment.duration_s);

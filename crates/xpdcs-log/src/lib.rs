@@ -14,6 +14,7 @@ pub mod export;
 mod records;
 pub mod recover;
 pub mod schema;
+pub mod selection;
 mod writer;
 
 use std::collections::BTreeMap;
@@ -63,6 +64,8 @@ pub struct LogHeader {
     /// the links ("from->to") of its route.
     pub channels: Vec<(String, Vec<String>)>,
     pub rate_hz: f64,
+    /// Which messages of the high-rate topics to keep.
+    pub selection: selection::Selection,
 }
 
 impl std::fmt::Debug for LogHeader {

@@ -43,6 +43,7 @@ pub(crate) struct Writer {
     kinematics: Option<Kinematics>,
     frames: Vec<FrameTransform>,
     flush_every: u64,
+    selection: crate::selection::Selection,
     /// Virtual time of the last record, for the end-of-run records.
     last_ns: u64,
     estimates: Option<(usize, String)>,
@@ -83,9 +84,13 @@ impl Writer {
             .chunk_size(Some(mcap::WriteOptions::DEFAULT_CHUNK_SIZE))
             .create(BufWriter::new(file))
             .map_err(|e| error(path, e))?;
+        let mut metadata = header.metadata;
+        let (topics, every) = header.selection.describe();
+        metadata.insert("log_topics".into(), topics);
+        metadata.insert("log_every".into(), every);
         mcap.write_metadata(&mcap::records::Metadata {
             name: "xpdcs.run".into(),
-            metadata: header.metadata,
+            metadata,
         })
         .map_err(|e| error(path, e))?;
         for (name, media_type, data) in &header.attachments {
@@ -117,6 +122,7 @@ impl Writer {
             topics.push(schema::TF_STATIC);
         }
         let mut channels = Vec::new();
+        topics.retain(|(topic, _, _)| header.selection.has(topic));
         for (topic, name, json_schema) in topics {
             let schema = mcap
                 .add_schema(name, "jsonschema", json_schema.as_bytes())
@@ -144,6 +150,7 @@ impl Writer {
             kinematics: header.kinematics,
             frames: Vec::new(),
             flush_every: header.rate_hz.round().max(1.0) as u64,
+            selection: header.selection,
             last_ns: 0,
             estimates: header.estimates,
             logical: header.channels,
@@ -238,45 +245,65 @@ impl Writer {
             release_jitter_s: f64,
             overrun: bool,
         }
+        let keep = |topic: &str| self.selection.keeps(topic, r.cycle);
+        let wanted = [
+            keep(schema::JOINT_STATES.0),
+            keep(schema::REFERENCE.0),
+            keep(schema::TRACKING_ERROR.0),
+            keep(schema::TORQUE.0),
+            keep(schema::CYCLE.0),
+        ];
         let result = (|| {
-            self.write(
-                schema::JOINT_STATES.0,
-                t,
-                &JointStates {
+            if wanted[0] {
+                self.write(
+                    schema::JOINT_STATES.0,
+                    t,
+                    &JointStates {
+                        cycle: r.cycle,
+                        name: &names,
+                        position: &r.true_position,
+                        velocity: &r.true_velocity,
+                        measured_position: &r.measured_position,
+                        measured_velocity: &r.measured_velocity,
+                    },
+                )?;
+            }
+            if wanted[1] {
+                let reference = Pair {
+                    position: by(Values::Plain(&r.reference_position)),
+                    velocity: by(Values::Plain(&r.reference_velocity)),
+                };
+                self.write(schema::REFERENCE.0, t, &reference)?;
+            }
+            if wanted[2] {
+                let tracking = by(Values::Difference(&r.true_position, &r.reference_position));
+                self.write(schema::TRACKING_ERROR.0, t, &tracking)?;
+            }
+            if wanted[3] {
+                let torque = Torque {
+                    commanded: by(Values::Plain(&r.commanded_torque)),
+                    applied: by(Values::Plain(&r.applied_torque)),
+                    command_cycle: by(Values::Count(&r.command_cycle)),
+                    apply_delay_s: by(Values::Seconds(&r.command_delay_ns)),
+                };
+                self.write(schema::TORQUE.0, t, &torque)?;
+            }
+            if wanted[4] {
+                let sched = Cycle {
                     cycle: r.cycle,
-                    name: &names,
-                    position: &r.true_position,
-                    velocity: &r.true_velocity,
-                    measured_position: &r.measured_position,
-                    measured_velocity: &r.measured_velocity,
-                },
-            )?;
-            let reference = Pair {
-                position: by(Values::Plain(&r.reference_position)),
-                velocity: by(Values::Plain(&r.reference_velocity)),
-            };
-            self.write(schema::REFERENCE.0, t, &reference)?;
-            let tracking = by(Values::Difference(&r.true_position, &r.reference_position));
-            self.write(schema::TRACKING_ERROR.0, t, &tracking)?;
-            let torque = Torque {
-                commanded: by(Values::Plain(&r.commanded_torque)),
-                applied: by(Values::Plain(&r.applied_torque)),
-                command_cycle: by(Values::Count(&r.command_cycle)),
-                apply_delay_s: by(Values::Seconds(&r.command_delay_ns)),
-            };
-            self.write(schema::TORQUE.0, t, &torque)?;
-            let sched = Cycle {
-                cycle: r.cycle,
-                commands_applied: r.commands_applied,
-                late_commands: r.late_commands,
-                release_jitter_s: r.jitter_ns as f64 * 1e-9,
-                overrun: r.overrun,
-            };
-            self.write(schema::CYCLE.0, t, &sched)
+                    commands_applied: r.commands_applied,
+                    late_commands: r.late_commands,
+                    release_jitter_s: r.jitter_ns as f64 * 1e-9,
+                    overrun: r.overrun,
+                };
+                self.write(schema::CYCLE.0, t, &sched)?;
+            }
+            Ok(())
         })();
         self.joint_names = names;
         result?;
-        if let Some(kinematics) = &mut self.kinematics {
+        let moving = self.selection.keeps(schema::TF.0, r.cycle);
+        if let Some(kinematics) = self.kinematics.as_mut().filter(|_| moving || r.cycle == 0) {
             kinematics(&r.true_position, &mut self.frames);
             let stamp = json!({ "sec": (EPOCH_NS + t) / 1_000_000_000, "nsec": (EPOCH_NS + t) % 1_000_000_000 });
             let transforms = |frames: &[FrameTransform], fixed: bool| -> Vec<Value> {
@@ -299,8 +326,10 @@ impl Writer {
                     self.write(schema::TF_STATIC.0, t, &json!({ "transforms": fixed }))?;
                 }
             }
-            let moving = transforms(&self.frames, false);
-            self.write(schema::TF.0, t, &json!({ "transforms": moving }))?;
+            if moving {
+                let frames = transforms(&self.frames, false);
+                self.write(schema::TF.0, t, &json!({ "transforms": frames }))?;
+            }
         }
         if (r.cycle + 1).is_multiple_of(self.flush_every) {
             // Closes the chunk: what a SIGKILL can lose is bounded by one simulated second.
@@ -327,6 +356,9 @@ impl Writer {
             emulated_s: f64,
             host_s: f64,
             hops: &'a [Hop<'a>],
+        }
+        if !self.selection.keeps(schema::MESSAGES.0, m.cycle) {
+            return Ok(());
         }
         let (label, links) = self.logical.get(m.channel as usize).ok_or_else(|| {
             LogError(format!(
@@ -377,6 +409,9 @@ impl Writer {
     fn estimates(&mut self, r: &EstimatesRecord) -> Result<(), LogError> {
         if self.estimates.is_none() {
             return Err(LogError("estimates for a log without them".into()));
+        }
+        if !self.selection.keeps(schema::PARAMS.0, r.cycle) {
+            return Ok(());
         }
         #[derive(serde::Serialize)]
         struct Params<'a> {

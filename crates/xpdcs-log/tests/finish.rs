@@ -15,6 +15,7 @@ fn header() -> LogHeader {
         estimates: Some((3, "three numbers".into())),
         channels: vec![("state0".into(), vec!["act0->ctrl".into()])],
         rate_hz: 800.0,
+        selection: Default::default(),
     }
 }
 

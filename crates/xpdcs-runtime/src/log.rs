@@ -108,6 +108,7 @@ pub fn create(
         robot_description: String::from_utf8_lossy(&urdf).into_owned(),
         kinematics: Some(kinematics),
         rate_hz: topology.rate_hz,
+        selection: options.log_selection.clone(),
     };
     // The path is the user's: a log that cannot be created is bad input, found before any
     // cycle runs.

@@ -57,6 +57,8 @@ pub struct RunOptions {
     pub duration_s: Option<f64>,
     /// Write an MCAP log of the run here.
     pub log: Option<std::path::PathBuf>,
+    /// Which messages of the log's high-rate topics to keep (all by default).
+    pub log_selection: xpdcs_log::selection::Selection,
     /// Process isolation: how to start one transputer (the program and the arguments that
     /// rebuild this run's experiment); `--node`, `--prefix` and `--root` are appended.
     pub launcher: Option<Launcher>,
@@ -79,6 +81,7 @@ impl RunOptions {
             pacing: Pacing::Fast,
             duration_s: None,
             log: None,
+            log_selection: Default::default(),
             launcher: None,
             progress: None,
             stall: DEFAULT_STALL,

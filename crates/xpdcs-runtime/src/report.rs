@@ -62,6 +62,17 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
                 xpdcs_topology::RATE_HZ.describe()
             )
         })?;
+    // A log thinned by `run --log-topics` or `--log-every` lacks samples the norms need.
+    let every = meta.get("log_every").map_or("1", String::as_str);
+    let topics = meta.get("log_topics").map_or("all", String::as_str);
+    let has = |t: &str| topics == "all" || topics.split(',').any(|w| w == t);
+    if every != "1" || !has(schema::TRACKING_ERROR.0) || !has(schema::CYCLE.0) {
+        return Err(format!(
+            "written with --log-topics {topics} --log-every {every}: report rebuilds the summary from every sample of {} and {}, which this log thins; `xpdcs export` reads what it holds, and `run --json` printed its summary",
+            schema::TRACKING_ERROR.0,
+            schema::CYCLE.0
+        ));
+    }
     let names: Vec<String> = get("joints")?.split(',').map(str::to_string).collect();
     if names.len() > xpdcs_topology::MAX_JOINTS || names.iter().any(String::is_empty) {
         return Err(

@@ -35,6 +35,7 @@ fn allocations_of_a_run(seconds: f64, law: LawName) -> (usize, usize) {
         log: None,
         launcher: None,
         stall: xpdcs_runtime::DEFAULT_STALL,
+        log_selection: Default::default(),
         progress: None,
     };
     exclude_size(ICEORYX2_SAMPLE_RC);

@@ -87,6 +87,7 @@ fn run_cell(cell: &Cell, log: Option<PathBuf>, progress: Progress) -> CellOutcom
         log,
         launcher: None,
         stall: xpdcs_runtime::DEFAULT_STALL,
+        log_selection: Default::default(),
         progress: Some(progress),
     };
     let outcome =

@@ -46,6 +46,21 @@ fn dynamics(c: &mut Criterion) {
         group.bench_function("crba", |b| {
             b.iter(|| robot.mass_matrix(&mut ws, black_box(&q), &mut m))
         });
+        // Forward dynamics by O(n) ABA; against CRBA plus RNEA's bias (and a small Cholesky
+        // solve), the RK4 plant's other way, measured in the plant bench.
+        let mut qdd_out = vec![0.0; n];
+        group.bench_function("aba", |b| {
+            b.iter(|| {
+                robot.forward_dynamics(
+                    &mut ws,
+                    black_box(&q),
+                    black_box(&qd),
+                    black_box(&qdd),
+                    Gravity::On,
+                    &mut qdd_out,
+                )
+            })
+        });
         group.bench_function("bias", |b| {
             b.iter(|| robot.bias_torques(&mut ws, black_box(&q), black_box(&qd), &mut tau))
         });

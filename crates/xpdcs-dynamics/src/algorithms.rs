@@ -1,7 +1,8 @@
 //! Rigid-body algorithms on a preallocated [`Workspace`]: none of them allocates.
 //!
 //! Recursions follow Featherstone's RBDA (2008): RNEA (table 5.1) with the base accelerating
-//! at -g instead of adding gravity per body, CRBA (table 6.2), and the inertial-parameter
+//! at -g instead of adding gravity per body, CRBA (table 6.2), ABA (table 7.1, in
+//! [`crate::aba`]), and the inertial-parameter
 //! regressor obtained by running the Newton-Euler body forces of ten unit inertias per body
 //! back up the chain.
 
@@ -26,10 +27,10 @@ pub const PARAMETERS_PER_BODY: usize = 10;
 pub struct Workspace {
     dof: usize,
     /// Parent-to-child transform of each body at the current q.
-    transforms: Vec<Transform>,
-    velocities: Vec<Motion>,
-    accelerations: Vec<Motion>,
-    forces: Vec<Force>,
+    pub(crate) transforms: Vec<Transform>,
+    pub(crate) velocities: Vec<Motion>,
+    pub(crate) accelerations: Vec<Motion>,
+    pub(crate) forces: Vec<Force>,
     composite: Vec<Inertia>,
     /// Regressor columns of one body as they travel up the chain.
     unit_forces: [Force; PARAMETERS_PER_BODY],
@@ -37,6 +38,12 @@ pub struct Workspace {
     body_poses: Vec<Isometry3<f64>>,
     /// World pose of every URDF link, in [`Robot::links`] order.
     link_poses: Vec<Isometry3<f64>>,
+    /// ABA ([`crate::aba`]): articulated inertias, and per joint U = I^A S, D = S^T U and
+    /// u = tau - S^T p^A.
+    pub(crate) articulated: Vec<crate::aba::ArticulatedInertia>,
+    pub(crate) aba_u: Vec<Force>,
+    pub(crate) aba_d: Vec<f64>,
+    pub(crate) aba_tau: Vec<f64>,
 }
 
 impl Robot {
@@ -53,6 +60,10 @@ impl Robot {
             unit_forces: [Force::ZERO; PARAMETERS_PER_BODY],
             body_poses: vec![Isometry3::identity(); n],
             link_poses: vec![Isometry3::identity(); self.links.len()],
+            articulated: vec![crate::aba::ArticulatedInertia::ZERO; n],
+            aba_u: vec![Force::ZERO; n],
+            aba_d: vec![0.0; n],
+            aba_tau: vec![0.0; n],
         }
     }
 
@@ -70,7 +81,7 @@ impl Robot {
         }
     }
 
-    fn check(&self, ws: &Workspace, vectors: &[&[f64]]) {
+    pub(crate) fn check(&self, ws: &Workspace, vectors: &[&[f64]]) {
         let n = self.dof();
         assert_eq!(ws.dof, n, "workspace was made for another robot");
         for v in vectors {
@@ -83,7 +94,7 @@ impl Robot {
     }
 
     /// Fill in the parent-to-child transforms at `q`.
-    fn update_transforms(&self, ws: &mut Workspace, q: &[f64]) {
+    pub(crate) fn update_transforms(&self, ws: &mut Workspace, q: &[f64]) {
         for (i, joint) in self.joints.iter().enumerate() {
             let p0 = &joint.origin.translation.vector;
             ws.transforms[i] = match joint.kind {

@@ -27,6 +27,7 @@
 //! assert!((tau[0] - (2.0 * 1.0 + 0.01)).abs() < 1e-12); // m l^2 + I about the hinge
 //! ```
 
+mod aba;
 mod algorithms;
 pub mod cost;
 mod error;

@@ -400,3 +400,36 @@ fn prismatic_joint_moves_its_mass_linearly() {
     let poses = robot.forward_kinematics(&mut ws, &[0.3]);
     assert!((poses[1].translation.vector.z - 0.3).abs() < 1e-15);
 }
+
+/// ABA solves what CRBA and RNEA state: M(q) qdd = tau - C(q, qd) qd - g(q), to 1e-12.
+#[test]
+fn aba_agrees_with_crba_and_a_solve() {
+    let mut rng = Rng::new(11);
+    for name in ROBOTS {
+        let robot = load(name);
+        let n = robot.dof();
+        let mut ws = robot.workspace();
+        let mut m = DMatrix::zeros(n, n);
+        let (mut bias, mut qdd) = (vec![0.0; n], vec![0.0; n]);
+        let zero = vec![0.0; n];
+        for gravity in [Gravity::On, Gravity::Off] {
+            for _ in 0..200 {
+                let (q, qd, tau) = (rng.vector(n, 3.0), rng.vector(n, 4.0), rng.vector(n, 50.0));
+                robot.forward_dynamics(&mut ws, &q, &qd, &tau, gravity, &mut qdd);
+                robot.mass_matrix(&mut ws, &q, &mut m);
+                robot.rnea(&mut ws, &q, &qd, &zero, gravity, &mut bias);
+                let rhs = DVector::from_iterator(n, tau.iter().zip(&bias).map(|(t, b)| t - b));
+                let want = m
+                    .clone()
+                    .cholesky()
+                    .expect("M is positive definite")
+                    .solve(&rhs);
+                assert_close(name, &qdd, want.as_slice(), 1e-12);
+                // And back: RNEA of ABA's accelerations is the torque.
+                let mut again = vec![0.0; n];
+                robot.rnea(&mut ws, &q, &qd, &qdd, gravity, &mut again);
+                assert_close(name, &again, &tau, 1e-10);
+            }
+        }
+    }
+}

@@ -25,6 +25,8 @@ fn algorithms_do_not_allocate() {
         robot.bias_torques(&mut ws, &q, &qd, &mut tau);
         robot.gravity_torques(&mut ws, &q, &mut tau);
         robot.regressor(&mut ws, &q, &qd, &qdd, Gravity::On, &mut y);
+        let mut accelerations = [0.0; 6];
+        robot.forward_dynamics(&mut ws, &q, &qd, &qdd, Gravity::On, &mut accelerations);
         let poses = robot.forward_kinematics(&mut ws, &q);
         std::hint::black_box(poses);
     }

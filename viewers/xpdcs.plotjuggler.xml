@@ -1,0 +1,45 @@
+<?xml version='1.0' encoding='UTF-8'?>
+<!-- PlotJuggler (3.8 or newer) layout for xpdcs run logs of the two-joint GMF A-500: tracking
+     error, torques and the reference. Load a log first
+     (File > Load Data), then this layout (File > Load Layout). -->
+<root>
+ <tabbed_widget name="Main Window" parent="main_window">
+  <Tab containers="1" tab_name="xpdcs">
+   <Container>
+    <DockSplitter orientation="-" count="3" sizes="0.333;0.333;0.334">
+     <DockArea name="tracking error (rad)">
+      <plot style="Lines" flip_x="false" flip_y="false" mode="TimeSeries">
+       <range left="0" right="1" top="1" bottom="-1"/>
+       <limitY/>
+       <curve name="/tracking_error/shoulder" color="#d62728"/>
+       <curve name="/tracking_error/elbow" color="#1f77b4"/>
+      </plot>
+     </DockArea>
+     <DockArea name="torques (N m)">
+      <plot style="Lines" flip_x="false" flip_y="false" mode="TimeSeries">
+       <range left="0" right="1" top="1" bottom="-1"/>
+       <limitY/>
+       <curve name="/torque/commanded/shoulder" color="#d62728"/>
+       <curve name="/torque/applied/shoulder" color="#1f77b4"/>
+       <curve name="/torque/commanded/elbow" color="#2ca02c"/>
+       <curve name="/torque/applied/elbow" color="#9467bd"/>
+      </plot>
+     </DockArea>
+     <DockArea name="reference positions (rad)">
+      <plot style="Lines" flip_x="false" flip_y="false" mode="TimeSeries">
+       <range left="0" right="1" top="1" bottom="-1"/>
+       <limitY/>
+       <curve name="/reference/position/shoulder" color="#d62728"/>
+       <curve name="/reference/position/elbow" color="#1f77b4"/>
+      </plot>
+     </DockArea>
+    </DockSplitter>
+   </Container>
+  </Tab>
+  <currentTabIndex index="0"/>
+ </tabbed_widget>
+ <use_relative_time_offset enabled="1"/>
+ <previouslyLoaded_Datafiles/>
+ <customMathEquations/>
+ <snippets/>
+</root>

@@ -265,10 +265,27 @@ pub fn exec(target: Target, input: &[u8]) -> String {
                 }
             }
         }
-        Target::Log => match xpdcs_runtime::report::from_log_bytes(Path::new("fuzz.mcap"), input) {
-            Ok(_) => "read".into(),
-            Err(e) => outcome(&e),
-        },
+        Target::Log => {
+            // Every reader of logs on the same bytes: report, export and recover.
+            let scratch =
+                std::env::temp_dir().join(format!("xpdcs-fuzz-log-{}", std::process::id()));
+            let exported = xpdcs_log::export::to_csv(input, &scratch.join("csv"), None);
+            let _ = std::fs::create_dir_all(&scratch);
+            let recovered = xpdcs_log::recover::recover(input, &scratch.join("fixed.mcap"));
+            let _ = std::fs::remove_dir_all(&scratch);
+            let read = match xpdcs_runtime::report::from_log_bytes(Path::new("fuzz.mcap"), input) {
+                Ok(_) => "read".to_string(),
+                Err(e) => outcome(&e),
+            };
+            match (read.as_str(), exported, recovered) {
+                ("read", Ok(_), Ok(_)) => read,
+                (_, exported, recovered) => format!(
+                    "{read}; export {}; recover {}",
+                    exported.map_or_else(|e| outcome(&e), |_| "ok".into()),
+                    recovered.map_or_else(|e| outcome(&e), |_| "ok".into())
+                ),
+            }
+        }
     }
 }
 

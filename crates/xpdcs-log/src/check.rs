@@ -160,6 +160,31 @@ fn records(
     Ok(())
 }
 
+/// The text of a panic's payload.
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without a message".into())
+}
+
+/// Run `f`, a reader of a file [`check`] passed, turning a panic into its message, quietly:
+/// the mcap crate's readers still assume what the check cannot prove, and their panic on a
+/// crafted file is that file's error, not a crash.
+pub fn contained<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    std::panic::set_hook(hook);
+    result.map_err(|payload| {
+        format!(
+            "corrupted: the MCAP reader failed on it ({})",
+            panic_message(payload.as_ref())
+        )
+    })
+}
+
 /// Read a log file whole: a regular file of at most [`xpdcs_files::MAX_LOG_BYTES`].
 pub fn read_file(path: &std::path::Path) -> Result<Vec<u8>, String> {
     xpdcs_files::read(path, xpdcs_files::MAX_LOG_BYTES)

@@ -121,8 +121,17 @@ pub fn to_csv(
     let keep = |topic: &str| topics.is_none_or(|t| t.iter().any(|w| w == topic));
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut files: HashMap<String, (std::io::BufWriter<std::fs::File>, PathBuf)> = HashMap::new();
+    let mut taken: std::collections::HashSet<String> = std::collections::HashSet::new();
     for (topic, (names, _, _)) in columns.iter().filter(|(t, _)| keep(t)) {
-        let path = dir.join(file_name(topic));
+        // Two topics may map to one name ("/a/b" and "/a_b"): the later gets a number.
+        let mut name = file_name(topic);
+        let stem = name.trim_end_matches(".csv").to_string();
+        let mut n = 2;
+        while !taken.insert(name.clone()) {
+            name = format!("{stem}_{n}.csv");
+            n += 1;
+        }
+        let path = dir.join(name);
         let file = std::fs::File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
         let mut out = std::io::BufWriter::new(file);
         let header: Vec<String> = names.iter().map(|n| field(n)).collect();

@@ -41,7 +41,8 @@ pub fn recover(bytes: &[u8], out: &Path) -> Result<Recovered, String> {
         .create_new(true)
         .open(&partial)
         .map_err(|e| error(out, format!("cannot create the file: {e}")))?;
-    let written = write(readable, BufWriter::new(file));
+    let written =
+        crate::check::contained(|| write(readable, BufWriter::new(file))).unwrap_or_else(Err);
     let recovered = match written {
         Ok(mut r) => {
             r.damage = damage;

@@ -66,15 +66,8 @@ impl std::fmt::Display for RunError {
 
 impl std::error::Error for RunError {}
 
-/// The message a panic was raised with (a `&str` or a `String` payload), for reporting a
-/// contained panic as an error.
-pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
-    payload
-        .downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| payload.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "a panic without a message".into())
-}
+/// The text of a panic's payload (a contained thread or reader panic).
+pub use xpdcs_log::check::panic_message;
 
 #[cfg(test)]
 mod tests {

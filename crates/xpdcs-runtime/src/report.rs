@@ -24,25 +24,13 @@ pub fn summarize(log: &Path) -> Result<Summary, String> {
 pub fn from_log_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
     // The structure first, so that the MCAP reader only ever sees a well-formed file.
     xpdcs_log::check::check(bytes).map_err(|e| e.to_string())?;
-    let summary = contain_panics(|| from_bytes(log, bytes)).unwrap_or_else(|panic| {
-        Err(format!("corrupted: the MCAP reader failed on it ({panic})"))
-    })?;
+    let summary = xpdcs_log::check::contained(|| from_bytes(log, bytes)).unwrap_or_else(Err)?;
     match summary.non_finite() {
         Some(field) => Err(format!(
             "the log yields a value that is not finite ({field}): it is damaged or not written by xpdcs"
         )),
         None => Ok(summary),
     }
-}
-
-/// Run `f`, turning a panic into its message, quietly: a reader's panic on a damaged file
-/// is that file's error, not a crash.
-fn contain_panics<T>(f: impl FnOnce() -> T) -> Result<T, String> {
-    let hook = std::panic::take_hook();
-    std::panic::set_hook(Box::new(|_| {}));
-    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
-    std::panic::set_hook(hook);
-    result.map_err(|payload| crate::error::panic_message(payload.as_ref()))
 }
 
 fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {

@@ -9,8 +9,24 @@ use std::path::{Path, PathBuf};
 
 use common::{stderr, xpdcs};
 
+/// A config file of one test, removed when the test is done with it (or panics).
+struct TempConfig(PathBuf);
+
+impl std::ops::Deref for TempConfig {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempConfig {
+    fn drop(&mut self) {
+        std::fs::remove_file(&self.0).ok();
+    }
+}
+
 /// Figure 5 at omega = 8 under NLCT, with `extra` TOML (faults, safety) appended.
-fn config(name: &str, extra: &str) -> PathBuf {
+fn config(name: &str, extra: &str) -> TempConfig {
     let path =
         std::env::temp_dir().join(format!("xpdcs-faults-{}-{name}.toml", std::process::id()));
     let text = format!(
@@ -31,7 +47,7 @@ paper_link1 = "shoulder"
         env!("CARGO_MANIFEST_DIR")
     );
     std::fs::write(&path, text).unwrap();
-    path
+    TempConfig(path)
 }
 
 fn run(config: &Path, extra: &[&str]) -> serde_json::Value {

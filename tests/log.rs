@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{partial_log, read_log, wait_for_size, xpdcs};
+use common::{partial_log, read_log, spawn_realtime_star, wait_for_size, xpdcs};
 
 #[test]
 fn a_run_log_reads_back_with_every_message() {
@@ -125,22 +125,7 @@ fn signals_leave_a_finished_log() {
     for signal in ["INT", "TERM"] {
         let log =
             std::env::temp_dir().join(format!("xpdcs-sig{signal}-{}.mcap", std::process::id()));
-        let run = std::process::Command::new(env!("CARGO_BIN_EXE_xpdcs"))
-            .args([
-                "run",
-                "topologies/star.toml",
-                "--pacing",
-                "realtime",
-                "--duration",
-                "30",
-                "--out",
-                log.to_str().unwrap(),
-            ])
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .unwrap();
+        let run = spawn_realtime_star(&log);
         // The log grows under a temporary name beside it, and takes its name when finished.
         let partial = partial_log(&log, run.id());
         wait_for_size(&partial, 100_000, std::time::Duration::from_secs(20));

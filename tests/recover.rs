@@ -3,28 +3,14 @@
 
 mod common;
 
-use common::{partial_log, read_log, stderr, wait_for_size, xpdcs};
+use common::{partial_log, read_log, spawn_realtime_star, stderr, wait_for_size, xpdcs};
 
 #[test]
 fn a_killed_runs_log_recovers_its_completed_seconds() {
     let dir = std::env::temp_dir().join(format!("xpdcs-recover-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let log = dir.join("killed.mcap");
-    let mut run = std::process::Command::new(env!("CARGO_BIN_EXE_xpdcs"))
-        .args([
-            "run",
-            "topologies/star.toml",
-            "--pacing",
-            "realtime",
-            "--duration",
-            "30",
-        ])
-        .args(["--out", log.to_str().unwrap()])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut run = spawn_realtime_star(&log);
     // The file grows as chunks close, and its bytes are the same in every run of this
     // deterministic experiment: past 1.3 MB it holds more than two simulated seconds (the
     // logger closes a chunk at each second, and between them when one is full).

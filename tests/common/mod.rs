@@ -29,6 +29,27 @@ pub fn star_log(log: &std::path::Path, seconds: &str) -> Vec<u8> {
     std::fs::read(log).expect("the log exists")
 }
 
+/// A 30 s run on the star at realtime pacing, logging to `log`, in the background: a run
+/// to interrupt while its log grows. Its stderr is piped (the caller may read it).
+pub fn spawn_realtime_star(log: &std::path::Path) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_xpdcs"))
+        .args([
+            "run",
+            "topologies/star.toml",
+            "--pacing",
+            "realtime",
+            "--duration",
+            "30",
+        ])
+        .arg("--out")
+        .arg(log)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the xpdcs binary starts")
+}
+
 /// Read an MCAP file back: message count per topic, after checking that the file is
 /// finished (has its summary), every channel has a jsonschema and every message is JSON.
 pub fn read_log(path: &std::path::Path) -> std::collections::BTreeMap<String, u64> {

@@ -1,8 +1,10 @@
-"""Read an xpdcs run log with an independent reader (the `mcap` package from PyPI).
+"""Read an xpdcs run log with independent readers (the `mcap` packages from PyPI).
 
-Checks that the file is finished, that every channel has a jsonschema, that every JSON
-message validates against its channel's schema, and that the message count of each
-channel equals what the run reported (`log_messages` of `xpdcs run --json`).
+Checks that the file is finished and that every channel has a schema. A protobuf log is
+decoded by `mcap-protobuf-support` from the descriptors the file carries (every message must
+parse, and /joint_states must hold one value per joint); every JSON message validates
+against its channel's jsonschema. The message count of each channel must equal what the run
+reported (`log_messages` of `xpdcs run --json`).
 
 usage: python3 check_log.py RUN.mcap RUN.json
 """
@@ -12,28 +14,46 @@ import sys
 
 import jsonschema
 from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
 
 
 def main(log_path: str, run_json: str) -> None:
     expected = json.load(open(run_json))["log_messages"]
     counts: dict[str, int] = {}
+    encodings: set[str] = set()
     validators: dict[int, jsonschema.protocols.Validator] = {}
     with open(log_path, "rb") as f:
-        reader = make_reader(f)
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
         assert summary is not None, "the file is not finished (no summary section)"
         for channel in summary.channels.values():
             assert channel.schema_id != 0, f"{channel.topic} has no schema"
             schema = summary.schemas[channel.schema_id]
-            assert schema.encoding == "jsonschema", f"{channel.topic}: schema encoding {schema.encoding}"
-            assert channel.message_encoding == "json", f"{channel.topic}: {channel.message_encoding}"
+            pair = (schema.encoding, channel.message_encoding)
+            assert pair in (("protobuf", "protobuf"), ("jsonschema", "json")), f"{channel.topic}: {pair}"
+        joints = None
+        protobuf = {c.topic for c in summary.channels.values() if c.message_encoding == "protobuf"}
         for schema, channel, message in reader.iter_messages():
-            if channel.id not in validators:
-                validators[channel.id] = jsonschema.Draft202012Validator(json.loads(schema.data))
-            validators[channel.id].validate(json.loads(message.data))
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            encodings.add(channel.message_encoding)
+            if channel.message_encoding == "json":
+                if channel.id not in validators:
+                    validators[channel.id] = jsonschema.Draft202012Validator(json.loads(schema.data))
+                validators[channel.id].validate(json.loads(message.data))
+        for schema, channel, message, decoded in reader.iter_decoded_messages(
+            topics=[t for t in ("/joint_states", "/tf") if t in counts and t in protobuf]
+        ):
+            if channel.topic == "/joint_states":
+                joints = len(decoded.name)
+                assert len(decoded.position) == joints, decoded
+            else:
+                assert len(decoded.transforms) > 0, decoded
     assert counts == expected, f"counts differ: file {counts}, run {expected}"
-    print(f"python mcap reader: {sum(counts.values())} messages on {len(counts)} channels, all schema-valid")
+    print(
+        f"python mcap reader: {sum(counts.values())} messages on {len(counts)} channels "
+        f"({', '.join(sorted(encodings))}), all decoded or schema-valid"
+        + (f"; {joints} joints" if joints else "")
+    )
 
 
 if __name__ == "__main__":

@@ -8,9 +8,10 @@
 use std::path::{Path, PathBuf};
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use xpdcs_log::Encoding;
 use xpdcs_plant::ArmModel;
 use xpdcs_runtime::config::LawName;
-use xpdcs_runtime::{Experiment, IsolationMode, Pacing, RunOptions};
+use xpdcs_runtime::{Experiment, IsolationMode, RunOptions};
 use xpdcs_topology::Topology;
 
 fn repo(path: &str) -> PathBuf {
@@ -21,14 +22,8 @@ fn once(e: &Experiment, isolation: IsolationMode, seconds: f64) -> xpdcs_runtime
     let t = Topology::load(&repo("topologies/star.toml")).unwrap();
     let names: Vec<&str> = e.robot.joint_names().collect();
     let options = RunOptions {
-        isolation,
-        pacing: Pacing::Fast,
         duration_s: Some(seconds),
-        log: None,
-        launcher: None,
-        stall: xpdcs_runtime::DEFAULT_STALL,
-        log_selection: Default::default(),
-        progress: None,
+        ..RunOptions::new(isolation)
     };
     xpdcs_runtime::run(t.bind(&names).unwrap(), e, options)
         .unwrap()
@@ -71,44 +66,52 @@ fn runtime(c: &mut Criterion) {
         }
     }
     group.finish();
-    // Logging: the same 10 s run with and without an MCAP log, side by side.
+    // Logging: the same 10 s run without a log and with one in each encoding, interleaved so
+    // that the machine's drift falls on all three alike.
     let mut e = Experiment::load(&repo("configs/fig4.toml"), None, Some(LawName::Nlct)).unwrap();
     e.plant.model = ArmModel::Rapier;
     let log = std::env::temp_dir().join(format!("xpdcs-bench-{}.mcap", std::process::id()));
     let t = Topology::load(&repo("topologies/star.toml")).unwrap();
     let names: Vec<&str> = e.robot.joint_names().collect();
-    let timed = |log: Option<PathBuf>| {
+    let timed = |encoding: Option<Encoding>| {
         let options = RunOptions {
-            isolation: IsolationMode::Inline,
-            pacing: Pacing::Fast,
             duration_s: Some(10.0),
-            log,
-            launcher: None,
-            stall: xpdcs_runtime::DEFAULT_STALL,
-            log_selection: Default::default(),
-            progress: None,
+            log: encoding.map(|_| log.clone()),
+            log_encoding: encoding.unwrap_or_default(),
+            ..RunOptions::new(IsolationMode::Inline)
         };
-        xpdcs_runtime::run(t.clone().bind(&names).unwrap(), &e, options)
+        let wall = xpdcs_runtime::run(t.clone().bind(&names).unwrap(), &e, options)
             .unwrap()
             .summary
-            .wall_s
+            .wall_s;
+        let bytes = std::fs::metadata(&log).map(|m| m.len()).unwrap_or(0);
+        std::fs::remove_file(&log).ok();
+        (wall, bytes)
     };
-    let (mut plain, mut logged) = (Vec::new(), Vec::new());
-    for _ in 0..5 {
-        plain.push(timed(None));
-        logged.push(timed(Some(log.clone())));
+    let encodings = [Encoding::Json, Encoding::Protobuf];
+    let mut plain = Vec::new();
+    let mut logged: Vec<Vec<(f64, u64)>> = vec![Vec::new(); encodings.len()];
+    for _ in 0..7 {
+        plain.push(timed(None).0);
+        for (runs, &encoding) in logged.iter_mut().zip(&encodings) {
+            runs.push(timed(Some(encoding)));
+        }
     }
     plain.sort_by(f64::total_cmp);
-    logged.sort_by(f64::total_cmp);
-    let bytes = std::fs::metadata(&log).map(|m| m.len()).unwrap_or(0);
-    std::fs::remove_file(&log).ok();
-    println!(
-        "logging (rapier/inline, median of 5): {:.2} us per cycle on the run's thread ({:.3} s vs {:.3} s for 8000 cycles); {:.0} kB per simulated second",
-        (logged[2] - plain[2]) / 8000.0 * 1e6,
-        logged[2],
-        plain[2],
-        bytes as f64 / 10.0 / 1e3
-    );
+    let cycles = 8000.0;
+    for (runs, encoding) in logged.iter_mut().zip(encodings) {
+        runs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (wall, bytes) = runs[runs.len() / 2];
+        println!(
+            "logging {:8} (rapier/inline NLCT, median of {}): {:5.2} us per cycle added to the run's wall time ({:.3} s vs {:.3} s unlogged for 8000 cycles); {:.0} kB per simulated second",
+            encoding.as_str(),
+            runs.len(),
+            (wall - plain[plain.len() / 2]) / cycles * 1e6,
+            wall,
+            plain[plain.len() / 2],
+            bytes as f64 / 10.0 / 1e3
+        );
+    }
     let exe = repo("target/release/xpdcs");
     if exe.exists() {
         let out = std::process::Command::new(&exe)

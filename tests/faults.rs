@@ -249,12 +249,12 @@ fn a_crashed_controller_ends_in_a_braked_arm_at_rest() {
         let m = m.unwrap();
         match m.channel.topic.as_str() {
             "/safety" => safety += 1,
-            "/joint_states" => last = Some(m.data.to_vec()),
+            "/joint_states" => last = Some(xpdcs_log::decode(&m).unwrap()),
             _ => {}
         }
     }
     assert_eq!(safety, 2);
-    let last: serde_json::Value = serde_json::from_slice(&last.unwrap()).unwrap();
+    let last = last.unwrap();
     for v in last["velocity"].as_array().unwrap() {
         assert!(
             v.as_f64().unwrap().abs() < 0.01,

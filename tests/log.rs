@@ -84,7 +84,7 @@ fn timestamps_static_frames_and_the_layout_are_written_once() {
     for message in mcap::MessageStream::new(&bytes).unwrap() {
         let message = message.unwrap();
         assert_eq!(message.publish_time, message.log_time);
-        let v: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
+        let v: serde_json::Value = xpdcs_log::decode(&message).unwrap();
         let topic = message.channel.topic.as_str();
         let frames = |v: &serde_json::Value| -> Vec<String> {
             v["transforms"]
@@ -192,7 +192,7 @@ fn every_message_is_logged_hop_by_hop() {
     let mut links = Vec::new();
     for message in mcap::MessageStream::new(&bytes).unwrap() {
         let message = message.unwrap();
-        let v: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
+        let v: serde_json::Value = xpdcs_log::decode(&message).unwrap();
         match message.channel.topic.as_str() {
             "/net/messages" => {
                 messages += 1;

@@ -18,7 +18,7 @@ fn one_message_per_topic() -> BTreeMap<String, Value> {
     let mut messages: BTreeMap<String, Vec<Value>> = BTreeMap::new();
     for message in mcap::MessageStream::new(&bytes).unwrap() {
         let message = message.unwrap();
-        let v: Value = serde_json::from_slice(&message.data).unwrap();
+        let v: Value = xpdcs_log::decode(&message).unwrap();
         messages
             .entry(message.channel.topic.clone())
             .or_default()
@@ -36,9 +36,17 @@ fn one_message_per_topic() -> BTreeMap<String, Value> {
     first
 }
 
-/// The value at `fields` (already split) of `message`.
+/// The value at `fields` (already split; `name[i]` indexes an array) of `message`.
 fn field<'a>(message: &'a Value, fields: &[&str]) -> Option<&'a Value> {
-    fields.iter().try_fold(message, |v, f| v.get(*f))
+    fields
+        .iter()
+        .try_fold(message, |v, f| match f.split_once('[') {
+            Some((name, index)) => {
+                let i: usize = index.strip_suffix(']')?.parse().ok()?;
+                v.get(name)?.get(i)
+            }
+            None => v.get(*f),
+        })
 }
 
 #[test]
@@ -107,7 +115,8 @@ fn the_plotjuggler_layout_plots_fields_a_log_has() {
         .collect();
     assert!(curves.len() >= 6);
     for curve in curves {
-        // PlotJuggler names a JSON field /topic/a/b; topics here have one or two parts.
+        // PlotJuggler names a field /topic/a/b, an array's element /topic/a[i]; topics here
+        // have one or two parts.
         let parts: Vec<&str> = curve.trim_start_matches('/').split('/').collect();
         let found = (1..parts.len()).any(|split| {
             let topic = format!("/{}", parts[..split].join("/"));

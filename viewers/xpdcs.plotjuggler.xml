@@ -1,6 +1,7 @@
 <?xml version='1.0' encoding='UTF-8'?>
 <!-- PlotJuggler (3.8 or newer) layout for xpdcs run logs of the two-joint GMF A-500: tracking
-     error, torques and the reference. Load a log first
+     error, torques and the reference; per-joint arrays are in the log's joint order ([0] the
+     shoulder, [1] the elbow). Load a log first
      (File > Load Data), then this layout (File > Load Layout). -->
 <root>
  <tabbed_widget name="Main Window" parent="main_window">
@@ -11,26 +12,26 @@
       <plot style="Lines" flip_x="false" flip_y="false" mode="TimeSeries">
        <range left="0" right="1" top="1" bottom="-1"/>
        <limitY/>
-       <curve name="/tracking_error/shoulder" color="#d62728"/>
-       <curve name="/tracking_error/elbow" color="#1f77b4"/>
+       <curve name="/tracking_error/error[0]" color="#d62728"/>
+       <curve name="/tracking_error/error[1]" color="#1f77b4"/>
       </plot>
      </DockArea>
      <DockArea name="torques (N m)">
       <plot style="Lines" flip_x="false" flip_y="false" mode="TimeSeries">
        <range left="0" right="1" top="1" bottom="-1"/>
        <limitY/>
-       <curve name="/torque/commanded/shoulder" color="#d62728"/>
-       <curve name="/torque/applied/shoulder" color="#1f77b4"/>
-       <curve name="/torque/commanded/elbow" color="#2ca02c"/>
-       <curve name="/torque/applied/elbow" color="#9467bd"/>
+       <curve name="/torque/commanded[0]" color="#d62728"/>
+       <curve name="/torque/applied[0]" color="#1f77b4"/>
+       <curve name="/torque/commanded[1]" color="#2ca02c"/>
+       <curve name="/torque/applied[1]" color="#9467bd"/>
       </plot>
      </DockArea>
      <DockArea name="reference positions (rad)">
       <plot style="Lines" flip_x="false" flip_y="false" mode="TimeSeries">
        <range left="0" right="1" top="1" bottom="-1"/>
        <limitY/>
-       <curve name="/reference/position/shoulder" color="#d62728"/>
-       <curve name="/reference/position/elbow" color="#1f77b4"/>
+       <curve name="/reference/position[0]" color="#d62728"/>
+       <curve name="/reference/position[1]" color="#1f77b4"/>
       </plot>
      </DockArea>
     </DockSplitter>

@@ -75,6 +75,10 @@ fn plot(log: &Path, dir: &Path) -> Result<Vec<PathBuf>, CliError> {
         .map_err(|e| CliError::Input(format!("--plot {}: {e}", dir.display())))?;
     let (mut error, mut torque, mut latency) =
         (Traces::default(), Traces::default(), Traces::default());
+    let joints = xpdcs_log::run_metadata(&bytes)
+        .map_err(|e| CliError::Input(format!("{}: {e}", log.display())))?
+        .get("joints")
+        .map_or_else(Vec::new, |j| j.split(',').map(str::to_string).collect());
     let stream = mcap::MessageStream::new(&bytes)
         .map_err(|e| CliError::Input(format!("{}: {e}", log.display())))?;
     for message in stream {
@@ -84,21 +88,21 @@ fn plot(log: &Path, dir: &Path) -> Result<Vec<PathBuf>, CliError> {
         if !matches!(topic, "/tracking_error" | "/torque" | "/net/messages") {
             continue;
         }
-        let Ok(v) = serde_json::from_slice::<serde_json::Value>(&message.data) else {
+        let Ok(v) = xpdcs_log::decode(&message) else {
             continue;
         };
+        // Per-joint arrays, named by the log's joint order.
         let numbers = |v: &serde_json::Value| -> Vec<(String, f64)> {
-            v.as_object()
-                .map(|o| {
-                    o.iter()
-                        .filter_map(|(k, x)| x.as_f64().map(|x| (k.clone(), x)))
-                        .collect()
-                })
-                .unwrap_or_default()
+            let values = v.as_array().map_or(&[][..], Vec::as_slice);
+            joints
+                .iter()
+                .zip(values)
+                .filter_map(|(name, x)| x.as_f64().map(|x| (name.clone(), x)))
+                .collect()
         };
         match topic {
             "/tracking_error" => {
-                for (joint, e) in numbers(&v) {
+                for (joint, e) in numbers(&v["error"]) {
                     error.push(joint, t, e);
                 }
             }

@@ -28,6 +28,12 @@ pub enum PacingArg {
     Realtime,
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LogEncodingArg {
+    Protobuf,
+    Json,
+}
+
 #[derive(Debug, Args)]
 pub struct RunArgs {
     /// The topology file (see topologies/).
@@ -64,6 +70,21 @@ pub struct RunArgs {
     /// Log the high-rate topics' messages of every Nth cycle only (1 to 1000000) [default: 1].
     #[arg(long, value_name = "N", requires = "out")]
     pub log_every: Option<u64>,
+    /// How the log's messages are encoded: protobuf (compact, typed; the default) or json
+    /// (readable, with a jsonschema per channel).
+    #[arg(long, value_enum, default_value_t = LogEncodingArg::Protobuf, requires = "out")]
+    pub log_encoding: LogEncodingArg,
+    /// Serve the log's channels over the Foxglove WebSocket protocol while the run goes on
+    /// (Foxglove: Open connection > Foxglove WebSocket, ws://ADDR). A slow viewer loses
+    /// messages; the run never waits for it. Best with --pacing realtime.
+    #[arg(
+        long,
+        value_name = "HOST:PORT",
+        num_args = 0..=1,
+        default_missing_value = xpdcs_log::live::DEFAULT_ADDRESS,
+        requires = "out"
+    )]
+    pub live: Option<String>,
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -273,6 +294,12 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         every: args.log_every.unwrap_or(1),
     };
     log_selection.check().map_err(CliError::Input)?;
+    let live = args
+        .live
+        .as_deref()
+        .map(xpdcs_log::LiveAddress::parse)
+        .transpose()
+        .map_err(CliError::Input)?;
     let options = RunOptions {
         isolation: match args.isolation {
             IsolationArg::Inline => IsolationMode::Inline,
@@ -291,6 +318,11 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         progress: Some(Progress::default()),
         stall: std::time::Duration::from_secs_f64(args.stall_timeout),
         log_selection,
+        log_encoding: match args.log_encoding {
+            LogEncodingArg::Protobuf => xpdcs_log::Encoding::Protobuf,
+            LogEncodingArg::Json => xpdcs_log::Encoding::Json,
+        },
+        live,
     };
     // The run's own start-up checks, first: a refused run prints only its error.
     let duration = args.duration.unwrap_or(experiment.duration_s);
@@ -305,6 +337,9 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             options.isolation.as_str(),
             options.pacing.as_str()
         );
+        if let Some(address) = &options.live {
+            eprintln!("live view: ws://{address} (Foxglove: Open connection > Foxglove WebSocket)");
+        }
     }
     let counters = [options.progress.clone().expect("set above")];
     let bar = super::progress::Bar {

@@ -51,7 +51,7 @@ pub fn spawn_realtime_star(log: &std::path::Path) -> std::process::Child {
 }
 
 /// Read an MCAP file back: message count per topic, after checking that the file is
-/// finished (has its summary), every channel has a jsonschema and every message is JSON.
+/// finished (has its summary), every channel has a schema and every message decodes.
 pub fn read_log(path: &std::path::Path) -> std::collections::BTreeMap<String, u64> {
     let bytes = std::fs::read(path).expect("the log exists");
     let summary = mcap::Summary::read(&bytes)
@@ -66,10 +66,16 @@ pub fn read_log(path: &std::path::Path) -> std::collections::BTreeMap<String, u6
             .schema
             .as_ref()
             .expect("every channel has a schema");
-        assert_eq!(schema.encoding, "jsonschema", "{}", message.channel.topic);
-        assert_eq!(message.channel.message_encoding, "json");
-        let _: serde_json::Value =
-            serde_json::from_slice(&message.data).expect("every message is JSON");
+        let encodings = (
+            schema.encoding.as_str(),
+            message.channel.message_encoding.as_str(),
+        );
+        assert!(
+            matches!(encodings, ("protobuf", "protobuf") | ("jsonschema", "json")),
+            "{}: {encodings:?}",
+            message.channel.topic
+        );
+        xpdcs_log::decode(&message).expect("every message decodes");
         *counts.entry(message.channel.topic.clone()).or_insert(0) += 1;
     }
     counts

@@ -112,13 +112,18 @@ pub fn files(dir: &Path, ext: Option<&str>) -> Vec<PathBuf> {
     out
 }
 
-/// Logs of short runs: a PD run on the star, and ANLCT on the star with a host (estimates).
+/// Logs of short runs: a PD run on the star (protobuf), and ANLCT on the star with a host
+/// (estimates; JSON), so that both decoders meet mutated messages.
 fn log_seeds() -> Vec<Vec<u8>> {
     let repo = repo();
     let dir = std::env::temp_dir().join(format!("xpdcs-fuzz-seeds-{}", std::process::id()));
     let _ = std::fs::create_dir_all(&dir);
     let mut out = Vec::new();
-    for (topology, law) in [("star", None), ("star-host", Some("anlct"))] {
+    let cases = [
+        ("star", None, xpdcs_log::Encoding::Protobuf),
+        ("star-host", Some("anlct"), xpdcs_log::Encoding::Json),
+    ];
+    for (topology, law, log_encoding) in cases {
         let law = law.map(|_| xpdcs_runtime::config::LawName::Anlct);
         let Ok(experiment) = Experiment::load(&repo.join("configs/fig4.toml"), None, law) else {
             continue;
@@ -133,6 +138,7 @@ fn log_seeds() -> Vec<Vec<u8>> {
         let options = RunOptions {
             duration_s: Some(0.1),
             log: Some(log.clone()),
+            log_encoding,
             ..RunOptions::new(IsolationMode::Inline)
         };
         if xpdcs_runtime::run(bound, &experiment, options).is_ok()

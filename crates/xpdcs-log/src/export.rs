@@ -181,18 +181,7 @@ pub fn to_csv(
 }
 
 fn parse(message: &mcap::Message<'_>) -> Result<Value, String> {
-    if message.channel.message_encoding != "json" {
-        return Err(format!(
-            "topic {} is encoded as '{}': export reads JSON logs",
-            message.channel.topic, message.channel.message_encoding
-        ));
-    }
-    serde_json::from_slice(&message.data).map_err(|e| {
-        format!(
-            "topic {}: a message is not JSON: {e}",
-            message.channel.topic
-        )
-    })
+    crate::decode(message).map_err(|e| format!("topic {e}"))
 }
 
 #[cfg(test)]

@@ -1,7 +1,9 @@
 //! One MCAP file per run, written by a logger thread so the control path never waits on
 //! disk: the run hands over records sized once for its robot and network, through a bounded
 //! queue, and gets them back to refill (no allocation per cycle, no fixed joint or estimate
-//! limit). Every channel carries a jsonschema (PlotJuggler skips schemaless channels).
+//! limit). Messages are protobuf (the types of `proto/xpdcs.proto`, and Foxglove's
+//! well-known ones) or, on request, JSON with a jsonschema per channel; every channel has a
+//! schema (PlotJuggler skips schemaless channels).
 //!
 //! - `log_time` and `publish_time` are the virtual time of the event the message describes,
 //!   in ns from a fixed epoch (2000-01-01 UTC), so the same run gives the same file.
@@ -10,7 +12,10 @@
 //!   panic (the queue closes and the logger finishes what it has).
 
 pub mod check;
+pub mod codec;
 pub mod export;
+pub mod live;
+mod proto;
 mod records;
 pub mod recover;
 pub mod schema;
@@ -22,6 +27,8 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
+pub use codec::{Encoding, decode};
+pub use live::LiveAddress;
 pub use records::{EstimatesRecord, MAX_HOPS, MessageRecord, NONE, TickRecord};
 use writer::{Item, Returns, Writer};
 
@@ -66,6 +73,9 @@ pub struct LogHeader {
     pub rate_hz: f64,
     /// Which messages of the high-rate topics to keep.
     pub selection: selection::Selection,
+    pub encoding: Encoding,
+    /// Serve the channels to Foxglove viewers while the run goes on.
+    pub live: Option<LiveAddress>,
 }
 
 impl std::fmt::Debug for LogHeader {
@@ -87,6 +97,21 @@ impl std::fmt::Display for LogError {
 }
 
 impl std::error::Error for LogError {}
+
+/// The run's metadata record (`xpdcs.run`) of a finished log.
+pub fn run_metadata(bytes: &[u8]) -> Result<BTreeMap<String, String>, String> {
+    let summary = mcap::Summary::read(bytes)
+        .map_err(|e| format!("the file was not finished or is damaged ({e}): a run killed before it could close its log leaves its complete chunks readable by a streaming MCAP reader"))?
+        .ok_or_else(|| "the file was not finished (no summary section): the run was killed before it could close its log; its complete chunks are still readable by a streaming MCAP reader".to_string())?;
+    for index in &summary.metadata_indexes {
+        if index.name == "xpdcs.run" {
+            let record =
+                mcap::read::metadata(bytes, index).map_err(|e| format!("metadata: {e}"))?;
+            return Ok(record.metadata);
+        }
+    }
+    Err("no xpdcs.run metadata: is this an xpdcs run log?".to_string())
+}
 
 /// Messages written per channel topic.
 pub type ChannelCounts = BTreeMap<String, u64>;
@@ -188,7 +213,7 @@ impl Logger {
         topic: &'static str,
         record: &impl serde::Serialize,
     ) -> Result<(), LogError> {
-        if !schema::END_OF_RUN.iter().any(|(t, _, _)| *t == topic) {
+        if !schema::END_OF_RUN.iter().any(|(t, _)| *t == topic) {
             return Err(LogError(format!("{topic} is not an end-of-run topic")));
         }
         let value = serde_json::to_value(record).map_err(|e| LogError(format!("{topic}: {e}")))?;
@@ -202,7 +227,7 @@ impl Logger {
         t_ns: u64,
         record: &impl serde::Serialize,
     ) -> Result<(), LogError> {
-        if !schema::EVENTS.iter().any(|(t, _, _)| *t == topic) {
+        if !schema::EVENTS.iter().any(|(t, _)| *t == topic) {
             return Err(LogError(format!("{topic} is not an event topic")));
         }
         let value = serde_json::to_value(record).map_err(|e| LogError(format!("{topic}: {e}")))?;

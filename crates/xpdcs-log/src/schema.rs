@@ -1,113 +1,197 @@
-//! The topics of a run log and their jsonschemas: one place for the writer (this crate), the
-//! reader (`xpdcs report`) and the independent check in CI.
+//! The topics of a run log and their message types: one place for the writer (this crate),
+//! the readers (`xpdcs report`, `export`) and the independent check in CI. The project's own
+//! types are defined once, in `proto/xpdcs.proto`; their jsonschemas (for
+//! `--log-encoding json`) are derived from it here.
 
-/// A topic: (name, schema name, jsonschema).
-pub type Topic = (&'static str, &'static str, &'static str);
+use serde_json::{Map, Value, json};
+
+/// A topic: (name, fully qualified message type).
+pub type Topic = (&'static str, &'static str);
 
 /// Per sampling instant: true and measured joint states.
-pub const JOINT_STATES: Topic = (
-    "/joint_states",
-    "xpdcs.JointStates",
-    r#"{"type":"object","properties":{"timestamp":{"type":"number","description":"virtual time of the message, s from the first sample"},"cycle":{"type":"integer"},"name":{"type":"array","items":{"type":"string"}},"position":{"type":"array","items":{"type":"number"}},"velocity":{"type":"array","items":{"type":"number"}},"measured_position":{"type":"array","items":{"type":"number"}},"measured_velocity":{"type":"array","items":{"type":"number"}}},"required":["timestamp","cycle","name","position","velocity","measured_position","measured_velocity"]}"#,
-);
-
-pub const REFERENCE: Topic = (
-    "/reference",
-    "xpdcs.Reference",
-    r#"{"type":"object","properties":{"timestamp":{"type":"number","description":"virtual time of the message, s from the first sample"},"position":{"type":"object","additionalProperties":{"type":"number"}},"velocity":{"type":"object","additionalProperties":{"type":"number"}}},"required":["timestamp","position","velocity"]}"#,
-);
-
-pub const TRACKING_ERROR: Topic = (
-    "/tracking_error",
-    "xpdcs.TrackingError",
-    r#"{"type":"object","properties":{"timestamp":{"type":"number","description":"virtual time of the message, s from the first sample"}},"required":["timestamp"],"description":"q - q_d per joint, rad","additionalProperties":{"type":"number"}}"#,
-);
-
-pub const TORQUE: Topic = (
-    "/torque",
-    "xpdcs.Torque",
-    r#"{"type":"object","description":"per joint at the sampling instant: the command the drive holds, the torque it puts on the link, the cycle whose sample the command was computed from, and the delay from that sample to the command's application, s (null before the first command)","properties":{"timestamp":{"type":"number","description":"virtual time of the message, s from the first sample"},"commanded":{"type":"object","additionalProperties":{"type":"number"}},"applied":{"type":"object","additionalProperties":{"type":"number"}},"command_cycle":{"type":"object","additionalProperties":{"type":["integer","null"]}},"apply_delay_s":{"type":"object","additionalProperties":{"type":["number","null"]}}},"required":["timestamp","commanded","applied","command_cycle","apply_delay_s"]}"#,
-);
-
-pub const CYCLE: Topic = (
-    "/sched/cycle",
-    "xpdcs.Cycle",
-    r#"{"type":"object","description":"one sampling period: commands applied in it (and how many of those were late, i.e. after the sample that followed their own), and with realtime pacing the release jitter and whether the period's events finished after its end in wall time","properties":{"timestamp":{"type":"number","description":"virtual time of the message, s from the first sample"},"cycle":{"type":"integer"},"commands_applied":{"type":"integer"},"late_commands":{"type":"integer"},"release_jitter_s":{"type":"number"},"overrun":{"type":"boolean"}},"required":["timestamp","cycle","commands_applied","late_commands","release_jitter_s","overrun"]}"#,
-);
-
-pub const TF: Topic = (
-    "/tf",
-    "foxglove.FrameTransforms",
-    r#"{"type":"object","properties":{"transforms":{"type":"array","items":{"type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}},"required":["sec","nsec"]},"parent_frame_id":{"type":"string"},"child_frame_id":{"type":"string"},"translation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}},"required":["x","y","z"]},"rotation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}},"required":["x","y","z","w"]}},"required":["timestamp","parent_frame_id","child_frame_id","translation","rotation"]}}},"required":["transforms"]}"#,
-);
-
+pub const JOINT_STATES: Topic = ("/joint_states", "xpdcs.JointStates");
+pub const REFERENCE: Topic = ("/reference", "xpdcs.Reference");
+pub const TRACKING_ERROR: Topic = ("/tracking_error", "xpdcs.TrackingError");
+pub const TORQUE: Topic = ("/torque", "xpdcs.Torque");
+pub const CYCLE: Topic = ("/sched/cycle", "xpdcs.Cycle");
+/// Each URDF link in its parent's frame, for a 3-D panel.
+pub const TF: Topic = ("/tf", FRAME_TRANSFORMS);
 /// Transforms of frames welded to their parent, once at the first sample.
-pub const TF_STATIC: Topic = (
-    "/tf_static",
-    "foxglove.FrameTransforms",
-    r#"{"type":"object","properties":{"transforms":{"type":"array","items":{"type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}},"required":["sec","nsec"]},"parent_frame_id":{"type":"string"},"child_frame_id":{"type":"string"},"translation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}},"required":["x","y","z"]},"rotation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}},"required":["x","y","z","w"]}},"required":["timestamp","parent_frame_id","child_frame_id","translation","rotation"]}}},"required":["transforms"]}"#,
-);
+pub const TF_STATIC: Topic = ("/tf_static", FRAME_TRANSFORMS);
+pub const PARAMS: Topic = ("/anlct/params", "xpdcs.AnlctParams");
+pub const MESSAGES: Topic = ("/net/messages", "xpdcs.Message");
+pub const LATENCY: Topic = ("/net/latency", "xpdcs.ChannelLatency");
+pub const LINKS: Topic = ("/net/links", "xpdcs.LinkUse");
+pub const NODES: Topic = ("/net/nodes", "xpdcs.NodeUse");
+pub const RUN_END: Topic = ("/run/end", "xpdcs.RunEnd");
+/// The URDF, once: JSON in every log, since the 3-D panel's URDF layer looks for a topic of
+/// exactly this ROS type.
+pub const ROBOT_DESCRIPTION: Topic = ("/robot_description", STRING);
+pub const FAULTS: Topic = ("/faults", "xpdcs.Fault");
+pub const SAFETY: Topic = ("/safety", "xpdcs.SafetyAction");
 
-pub const PARAMS: Topic = (
-    "/anlct/params",
-    "xpdcs.AnlctParams",
-    r#"{"type":"object","description":"ANLCT's estimates after one evaluation of the law; what each element of theta is, is the channel's metadata 'layout'","properties":{"timestamp":{"type":"number","description":"virtual time of the message, s from the first sample"},"cycle":{"type":"integer"},"theta":{"type":"array","items":{"type":"number"}}},"required":["timestamp","cycle","theta"]}"#,
-);
-
-pub const MESSAGES: Topic = (
-    "/net/messages",
-    "xpdcs.Message",
-    r#"{"type":"object","description":"one message of a logical channel, when its receiving process took it. Virtual (emulated) times, s from the first sample: sent (the sender's output), each hop's transfer, delivered; emulated_s = delivered - sent. host_s: the emulator's own wall-clock transport time through iceoryx2, end to end and per hop (a different clock, never mixed with the emulated one)","properties":{"timestamp":{"type":"number","description":"virtual time of the message, s from the first sample"},"channel":{"type":"string"},"seq":{"type":"integer"},"cycle":{"type":"integer"},"sent_s":{"type":"number"},"delivered_s":{"type":"number"},"emulated_s":{"type":"number"},"host_s":{"type":"number"},"hops":{"type":"array","items":{"type":"object","properties":{"link":{"type":"string"},"start_s":{"type":"number"},"end_s":{"type":"number"},"host_s":{"type":"number"}},"required":["link","start_s","end_s","host_s"]}}},"required":["timestamp","channel","seq","cycle","sent_s","delivered_s","emulated_s","host_s","hops"]}"#,
-);
-
-pub const LATENCY: Topic = (
-    "/net/latency",
-    "xpdcs.ChannelLatency",
-    r#"{"type":"object","description":"one logical channel over the run: the static model's latency (predicted_s), the emulated latency's distribution (virtual time), and the emulator's own wall-clock transport latency (host_*), s","properties":{"timestamp":{"type":"number","description":"virtual time of the message, s from the first sample"},"channel":{"type":"string"},"messages":{"type":"integer"},"overwritten":{"type":"integer"},"predicted_s":{"type":"number"},"emulated_p50_s":{"type":"number"},"emulated_p99_s":{"type":"number"},"emulated_max_s":{"type":"number"},"host_p50_s":{"type":"number"},"host_p99_s":{"type":"number"},"host_max_s":{"type":"number"}},"required":["timestamp","channel","messages","overwritten","predicted_s","emulated_p50_s","emulated_p99_s","emulated_max_s","host_p50_s","host_p99_s","host_max_s"]}"#,
-);
-
-pub const LINKS: Topic = (
-    "/net/links",
-    "xpdcs.LinkUse",
-    r#"{"type":"object","description":"one link direction over the run: messages carried, the fraction of virtual time it was transferring (utilisation), and the emulator's wall-clock time per hop through iceoryx2 (host_*), s","properties":{"timestamp":{"type":"number","description":"virtual time of the message, s from the first sample"},"link":{"type":"string"},"messages":{"type":"integer"},"utilisation":{"type":"number"},"host_p50_s":{"type":"number"},"host_p99_s":{"type":"number"},"host_max_s":{"type":"number"}},"required":["timestamp","link","messages","utilisation","host_p50_s","host_p99_s","host_max_s"]}"#,
-);
-
-pub const NODES: Topic = (
-    "/net/nodes",
-    "xpdcs.NodeUse",
-    r#"{"type":"object","description":"one transputer over the run: the fraction of virtual time its CPU was busy, and the time its processes spent blocked in outputs waiting for a receiver or a busy link, s","properties":{"timestamp":{"type":"number","description":"virtual time of the message, s from the first sample"},"name":{"type":"string"},"cpu_busy":{"type":"number"},"blocked_s":{"type":"number"}},"required":["timestamp","name","cpu_busy","blocked_s"]}"#,
-);
-
-pub const RUN_END: Topic = (
-    "/run/end",
-    "xpdcs.RunEnd",
-    r#"{"type":"object","description":"what only the end of the run knows: wall time, the static model's slack and whether its cycle fits, the achieved control rate (commands applied per second and joint), samples the law never used and those a blocked sampler skipped, the fingerprint, the deadlock (null, or its time, cycle and wait-for cycle) per joint the predicted, median and largest delay from sample to application, s, the commands saturated at the effort limit and the states the controller's missing-input policy stood in for, the outcome (completed, safe-stop, deadlock), the faults (as on /faults) and the safety monitors' actions (as on /safety)","properties":{"timestamp":{"type":"number","description":"virtual time of the message, s from the first sample"},"saturated_commands":{"type":"array","items":{"type":"integer"}},"stale_states":{"type":"array","items":{"type":"integer"}},"outcome":{"type":"string","enum":["completed","safe-stop","deadlock","diverged","interrupted","failed"]},"faults":{"type":"array","items":{"type":"object"}},"safety":{"type":"array","items":{"type":"object"}},"wall_s":{"type":"number"},"realtime_factor":{"type":"number"},"slack_s":{"type":["number","null"]},"predicted_fits":{"type":"boolean"},"achieved_rate_hz":{"type":"number"},"unused_samples":{"type":"integer"},"skipped_samples":{"type":"integer"},"trajectory_fnv1a":{"type":"string"},"deadlock":{"type":["object","null"],"properties":{"time_s":{"type":"number"},"cycle":{"type":"integer"},"waits":{"type":"array","items":{"type":"object","properties":{"node":{"type":"string"},"process":{"type":"string"},"waits_for":{"type":"string"},"channel":{"type":"string"}},"required":["node","process","waits_for","channel"]}}},"required":["time_s","cycle","waits"]},"apply_s":{"type":"array","items":{"type":"array","items":{"type":"number"}}}},"required":["timestamp","wall_s","realtime_factor","slack_s","predicted_fits","achieved_rate_hz","unused_samples","skipped_samples","trajectory_fnv1a","deadlock","apply_s","saturated_commands","stale_states","outcome","faults","safety"]}"#,
-);
-
-pub const ROBOT_DESCRIPTION: Topic = (
-    "/robot_description",
-    "std_msgs/String",
-    r#"{"type":"object","properties":{"data":{"type":"string"}},"required":["data"]}"#,
-);
-
-pub const FAULTS: Topic = (
-    "/faults",
-    "xpdcs.Fault",
-    r#"{"type":"object","description":"one fault of the experiment's schedule, at its start and at its end (log time = that instant; a fault to the end of the run ends with the run): its kind, what it strikes (a link direction, a node or a joint), its window, s (until_s null: to the end), and at the end the messages, samples or events it struck","properties":{"timestamp":{"type":"number","description":"virtual time of the message, s from the first sample"},"event":{"type":"string","enum":["start","end"]},"kind":{"type":"string"},"target":{"type":"string"},"from_s":{"type":"number"},"until_s":{"type":["number","null"]},"affected":{"type":"integer"}},"required":["timestamp","event","kind","target","from_s","until_s","affected"]}"#,
-);
-
-pub const SAFETY: Topic = (
-    "/safety",
-    "xpdcs.SafetyAction",
-    r#"{"type":"object","description":"one action of an actuator's safety monitor (log time = its instant): the node and joint, the event (watchdog, command-resumed, position-limit, velocity-limit, invalid-command), the action (hold, zero, brake, safe-stop, resume), and the value that tripped it (rad, rad/s; for the watchdog and a resumption the age of the last command, s; 0 when it was not finite)","properties":{"timestamp":{"type":"number","description":"virtual time of the message, s from the first sample"},"time_s":{"type":"number"},"node":{"type":"string"},"joint":{"type":"string"},"event":{"type":"string"},"action":{"type":"string"},"value":{"type":"number"}},"required":["timestamp","time_s","node","joint","event","action","value"]}"#,
-);
-
-/// Topics whose schema is a well-known one, written exactly as it defines them (no
-/// `timestamp` of ours).
-pub const WELL_KNOWN: [&str; 3] = [TF.0, TF_STATIC.0, ROBOT_DESCRIPTION.0];
+/// Foxglove's well-known transform list.
+pub const FRAME_TRANSFORMS: &str = "foxglove.FrameTransforms";
+/// ROS's string message, as Foxglove's URDF layer expects it.
+pub const STRING: &str = "std_msgs/String";
 
 /// Topics written at the end of a run from its summary, each message at its own instant.
 pub const EVENTS: [Topic; 2] = [FAULTS, SAFETY];
 
 /// The topics written once at the end of a run, from the run's summary.
 pub const END_OF_RUN: [Topic; 4] = [LATENCY, LINKS, NODES, RUN_END];
+
+/// foxglove.FrameTransforms in its JSON form, as Foxglove publishes it.
+const FRAME_TRANSFORMS_JSON: &str = r#"{"type":"object","properties":{"transforms":{"type":"array","items":{"type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}},"required":["sec","nsec"]},"parent_frame_id":{"type":"string"},"child_frame_id":{"type":"string"},"translation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}},"required":["x","y","z"]},"rotation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}},"required":["x","y","z","w"]}},"required":["timestamp","parent_frame_id","child_frame_id","translation","rotation"]}}},"required":["transforms"]}"#;
+
+const STRING_JSON: &str =
+    r#"{"type":"object","properties":{"data":{"type":"string"}},"required":["data"]}"#;
+
+/// The jsonschema of a message type as the JSON encoding writes it, or `None` for a type
+/// that is not one of the log's.
+pub fn json_schema(message: &str) -> Option<String> {
+    match message {
+        FRAME_TRANSFORMS => Some(FRAME_TRANSFORMS_JSON.to_string()),
+        STRING => Some(STRING_JSON.to_string()),
+        _ => {
+            let name = message.strip_prefix("xpdcs.")?;
+            let files = descriptors();
+            let file = files.file.first()?;
+            let index = file.message_type.iter().position(|m| m.name() == name)?;
+            Some(Derive { file }.message(index).to_string())
+        }
+    }
+}
+
+fn descriptors() -> prost_types::FileDescriptorSet {
+    prost::Message::decode(crate::proto::DESCRIPTORS).expect("the build wrote a descriptor set")
+}
+
+/// Builds jsonschemas from `proto/xpdcs.proto`'s descriptor, with its comments as
+/// descriptions.
+struct Derive<'a> {
+    file: &'a prost_types::FileDescriptorProto,
+}
+
+impl Derive<'_> {
+    /// The comment above the element at `path` of the file (descriptor.proto's numbering).
+    fn comment(&self, path: &[i32]) -> Option<String> {
+        let info = self.file.source_code_info.as_ref()?;
+        let location = info.location.iter().find(|l| l.path == path)?;
+        let text = location.leading_comments().trim();
+        (!text.is_empty()).then(|| text.split_whitespace().collect::<Vec<_>>().join(" "))
+    }
+
+    fn message(&self, index: usize) -> Value {
+        use prost_types::field_descriptor_proto::{Label, Type};
+        const MESSAGE_TYPE: i32 = 4; // FileDescriptorProto.message_type
+        const FIELD: i32 = 2; // DescriptorProto.field
+        let message = &self.file.message_type[index];
+        let mut properties = Map::new();
+        let mut required = Vec::new();
+        for (i, field) in message.field.iter().enumerate() {
+            let scalar = |t: &str| json!({ "type": t });
+            let mut schema = match field.r#type() {
+                // A non-finite number is null in JSON.
+                Type::Double | Type::Float => json!({ "type": ["number", "null"] }),
+                Type::Bool => scalar("boolean"),
+                Type::String => scalar("string"),
+                Type::Message => {
+                    let name = field.type_name().rsplit('.').next().unwrap_or_default();
+                    let nested = self
+                        .file
+                        .message_type
+                        .iter()
+                        .position(|m| m.name() == name)
+                        .expect("message fields name a message of the file");
+                    let mut nested = self.message(nested);
+                    if field.label() != Label::Repeated {
+                        // Absent: null.
+                        nested["type"] = json!(["object", "null"]);
+                    }
+                    nested
+                }
+                _ => scalar("integer"),
+            };
+            if field.proto3_optional() && field.r#type() != Type::Message {
+                let t = schema["type"].clone();
+                let mut types = match t {
+                    Value::Array(v) => v,
+                    other => vec![other],
+                };
+                if !types.contains(&json!("null")) {
+                    types.push(json!("null"));
+                }
+                schema["type"] = Value::Array(types);
+            }
+            if field.label() == Label::Repeated {
+                schema = json!({ "type": "array", "items": schema });
+            }
+            let path = [MESSAGE_TYPE, index as i32, FIELD, i as i32];
+            if let Some(text) = self.comment(&path) {
+                schema["description"] = json!(text);
+            }
+            properties.insert(field.name().to_string(), schema);
+            required.push(json!(field.name()));
+        }
+        let mut schema = json!({
+            "type": "object",
+            "properties": properties,
+            "required": required,
+            "additionalProperties": false,
+        });
+        if let Some(text) = self.comment(&[MESSAGE_TYPE, index as i32]) {
+            schema["description"] = json!(text);
+        }
+        schema
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_topic_has_a_json_schema_with_its_comments() {
+        let topics = [
+            JOINT_STATES,
+            REFERENCE,
+            TRACKING_ERROR,
+            TORQUE,
+            CYCLE,
+            TF,
+            TF_STATIC,
+            PARAMS,
+            MESSAGES,
+            LATENCY,
+            LINKS,
+            NODES,
+            RUN_END,
+            ROBOT_DESCRIPTION,
+            FAULTS,
+            SAFETY,
+        ];
+        for (topic, message) in topics {
+            let schema = json_schema(message).unwrap_or_else(|| panic!("{topic}: no schema"));
+            let v: Value = serde_json::from_str(&schema).unwrap();
+            assert_eq!(v["type"], "object", "{topic}");
+        }
+        let states: Value = serde_json::from_str(&json_schema(JOINT_STATES.1).unwrap()).unwrap();
+        assert_eq!(
+            states["properties"]["position"]["description"],
+            "True joint positions, rad."
+        );
+        assert_eq!(states["properties"]["position"]["type"], "array");
+        let end: Value = serde_json::from_str(&json_schema(RUN_END.1).unwrap()).unwrap();
+        assert_eq!(
+            end["properties"]["slack_s"]["type"],
+            json!(["number", "null"])
+        );
+        assert_eq!(
+            end["properties"]["deadlock"]["type"],
+            json!(["object", "null"])
+        );
+        assert_eq!(end["properties"]["apply_s"]["items"]["type"], "object");
+        assert!(json_schema("xpdcs.Nothing").is_none());
+    }
+}

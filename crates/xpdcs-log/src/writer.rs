@@ -1,16 +1,25 @@
-//! The logger thread: turns records into JSON messages on channels with jsonschemas.
+//! The logger thread: turns records into typed messages (protobuf or JSON), writes them to
+//! the MCAP file and, with `--live`, to the viewers.
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{Receiver, SyncSender};
+use std::sync::mpsc::{Receiver, SyncSender, TryRecvError};
+use std::time::Duration;
 
+use foxglove::messages::{FrameTransform as Transform, FrameTransforms, Quaternion, Vector3};
 use serde_json::{Value, json};
 
+use crate::codec::{self, Encoding};
+use crate::live::Live;
+use crate::proto;
 use crate::records::{EstimatesRecord, MAX_HOPS, MessageRecord, NONE, TickRecord};
 use crate::schema::{self, Topic};
 use crate::{ChannelCounts, EPOCH_NS, FrameTransform, Kinematics, LogError, LogHeader};
+
+/// How long the logger sleeps when it has caught up: the queue holds seconds of records.
+const POLL: Duration = Duration::from_micros(500);
 
 /// What travels to the logger thread.
 #[derive(Debug)]
@@ -18,7 +27,7 @@ pub(crate) enum Item {
     Tick(TickRecord),
     Message(MessageRecord),
     Estimates(EstimatesRecord),
-    /// An end-of-run record, already serialized.
+    /// An end-of-run record, as the JSON of its message type.
     Summary(&'static str, Value),
     /// A message of one of [`schema::EVENTS`] at its own instant, ns.
     Event(&'static str, u64, Value),
@@ -30,16 +39,42 @@ pub(crate) struct Returns {
     pub estimates: SyncSender<EstimatesRecord>,
 }
 
+/// One channel of the log.
+struct Channel {
+    topic: &'static str,
+    message: &'static str,
+    id: u16,
+    encoding: Encoding,
+    /// Its index on the live server.
+    live: Option<usize>,
+}
+
+/// The messages of a tick, kept and refilled so that encoding allocates nothing once their
+/// vectors have grown.
+#[derive(Default)]
+struct Scratch {
+    states: proto::JointStates,
+    reference: proto::Reference,
+    error: proto::TrackingError,
+    torque: proto::Torque,
+    cycle: proto::Cycle,
+    params: proto::AnlctParams,
+    message: proto::Message,
+    moving: FrameTransforms,
+    fixed: FrameTransforms,
+}
+
 pub(crate) struct Writer {
     path: PathBuf,
     /// Where the log is written until it is finished, then renamed to `path`: a reader never
     /// sees half a file there, and two runs with one `--out` leave one whole log.
     partial: PathBuf,
     mcap: mcap::Writer<BufWriter<File>>,
-    channels: Vec<(&'static str, u16)>,
+    channels: Vec<Channel>,
+    live: Option<Live>,
     counts: BTreeMap<&'static str, u64>,
     buffer: Vec<u8>,
-    joint_names: Vec<String>,
+    scratch: Scratch,
     kinematics: Option<Kinematics>,
     frames: Vec<FrameTransform>,
     flush_every: u64,
@@ -67,12 +102,25 @@ fn error(path: &Path, e: impl std::fmt::Display) -> LogError {
     LogError(format!("{}: {e}", path.display()))
 }
 
+/// Virtual ns as the `timestamp` of a message, s.
+fn seconds(ns: u64) -> f64 {
+    ns as f64 * 1e-9
+}
+
+/// `dst` := `src`, reusing `dst`'s allocation.
+fn refill<T: Copy>(dst: &mut Vec<T>, src: impl IntoIterator<Item = T>) {
+    dst.clear();
+    dst.extend(src);
+}
+
 impl Writer {
     pub(crate) fn open(
         path: &Path,
         header: LogHeader,
         returns: Returns,
     ) -> Result<Writer, LogError> {
+        // The server first: an address in use is found before the file exists.
+        let mut live = header.live.as_ref().map(Live::bind).transpose()?;
         let partial = partial_path(path);
         let file = File::options()
             .write(true)
@@ -88,6 +136,7 @@ impl Writer {
         let (topics, every) = header.selection.describe();
         metadata.insert("log_topics".into(), topics);
         metadata.insert("log_every".into(), every);
+        metadata.insert("log_encoding".into(), header.encoding.as_str().into());
         mcap.write_metadata(&mcap::records::Metadata {
             name: "xpdcs.run".into(),
             metadata,
@@ -121,32 +170,61 @@ impl Writer {
             topics.push(schema::TF);
             topics.push(schema::TF_STATIC);
         }
+        topics.retain(|(topic, _)| header.selection.has(topic));
+        // One schema record per message type (/tf and /tf_static share theirs).
+        let mut schemas: BTreeMap<&str, u16> = BTreeMap::new();
         let mut channels = Vec::new();
-        topics.retain(|(topic, _, _)| header.selection.has(topic));
-        for (topic, name, json_schema) in topics {
-            let schema = mcap
-                .add_schema(name, "jsonschema", json_schema.as_bytes())
-                .map_err(|e| error(path, e))?;
+        for (topic, message) in topics {
+            let encoding = header.encoding.of(message);
+            let data = codec::schema_data(message, encoding)
+                .ok_or_else(|| LogError(format!("{topic}: no schema for {message}")))?;
+            let schema_id = match schemas.get(message) {
+                Some(&id) => id,
+                None => {
+                    let id = mcap
+                        .add_schema(message, encoding.schema_encoding(), &data)
+                        .map_err(|e| error(path, e))?;
+                    schemas.insert(message, id);
+                    id
+                }
+            };
             // ANLCT's layout once, in its channel's metadata, not in each of its messages.
-            let metadata: BTreeMap<String, String> = match &header.estimates {
+            let channel_metadata: BTreeMap<String, String> = match &header.estimates {
                 Some((_, layout)) if topic == schema::PARAMS.0 => {
                     BTreeMap::from([("layout".to_string(), layout.clone())])
                 }
                 _ => BTreeMap::new(),
             };
-            let channel = mcap
-                .add_channel(schema, topic, "json", &metadata)
+            let id = mcap
+                .add_channel(schema_id, topic, encoding.as_str(), &channel_metadata)
                 .map_err(|e| error(path, e))?;
-            channels.push((topic, channel));
+            let once = [schema::ROBOT_DESCRIPTION.0, schema::TF_STATIC.0].contains(&topic);
+            let live = live.as_mut().map(|l| {
+                let schema = (message, encoding.schema_encoding(), &data[..]);
+                l.add_channel(topic, encoding.as_str(), schema, once)
+            });
+            channels.push(Channel {
+                topic,
+                message,
+                id,
+                encoding,
+                live,
+            });
         }
+        if let Some(l) = live.as_mut() {
+            l.serve()?;
+        }
+        let mut scratch = Scratch::default();
+        scratch.states.name = header.joint_names;
         let mut writer = Writer {
             path: path.to_path_buf(),
             partial,
             mcap,
             channels,
+            live,
             counts: BTreeMap::new(),
             buffer: Vec::with_capacity(4096),
-            joint_names: header.joint_names,
+            scratch,
             kinematics: header.kinematics,
             frames: Vec::new(),
             flush_every: header.rate_hz.round().max(1.0) as u64,
@@ -157,180 +235,93 @@ impl Writer {
             sequence: 0,
             returns,
         };
-        let description = json!({ "data": header.robot_description });
-        writer.write(schema::ROBOT_DESCRIPTION.0, 0, &description)?;
+        if writer.selection.has(schema::ROBOT_DESCRIPTION.0) {
+            let description = json!({ "data": header.robot_description });
+            let bytes = serde_json::to_vec(&description).map_err(|e| error(path, e))?;
+            writer.write_bytes(schema::ROBOT_DESCRIPTION.0, 0, &bytes)?;
+        }
         Ok(writer)
     }
 
-    /// One message at virtual time `t_ns` (its log and publish time).
-    fn write(
-        &mut self,
-        topic: &'static str,
-        t_ns: u64,
-        value: &impl serde::Serialize,
-    ) -> Result<(), LogError> {
-        // One buffer for every message: serialization allocates nothing once it has grown.
+    /// The channel of `topic`.
+    fn channel(&self, topic: &str) -> Result<&Channel, LogError> {
+        self.channels
+            .iter()
+            .find(|c| c.topic == topic)
+            .ok_or_else(|| LogError(format!("{topic} is not a topic of this log")))
+    }
+
+    /// One typed message at virtual time `t_ns` (its log and publish time).
+    fn write<M>(&mut self, topic: &'static str, t_ns: u64, message: &M) -> Result<(), LogError>
+    where
+        M: prost::Message + serde::Serialize,
+    {
+        let encoding = self.channel(topic)?.encoding;
+        // One buffer for every message: encoding allocates nothing once it has grown.
         let mut bytes = std::mem::take(&mut self.buffer);
-        let written = serialize(&mut bytes, topic, t_ns, value)
-            .map_err(|e| error(&self.path, e))
+        let written = codec::encode(message, encoding, &mut bytes)
+            .map_err(|e| error(&self.path, format!("{topic}: {e}")))
             .and_then(|()| self.write_bytes(topic, t_ns, &bytes));
         self.buffer = bytes;
         written
     }
 
-    /// One message already serialized.
+    /// An end-of-run or event record, from its JSON, at `t_ns`.
+    fn write_value(
+        &mut self,
+        topic: &'static str,
+        t_ns: u64,
+        value: &Value,
+    ) -> Result<(), LogError> {
+        let channel = self.channel(topic)?;
+        let (message, encoding) = (channel.message, channel.encoding);
+        let mut value = value.clone();
+        if let Value::Object(fields) = &mut value {
+            fields.insert("timestamp".into(), json!(seconds(t_ns)));
+        }
+        let mut bytes = std::mem::take(&mut self.buffer);
+        let written = codec::encode_value(message, value, encoding, &mut bytes)
+            .map_err(|e| error(&self.path, format!("{topic}: {e}")))
+            .and_then(|()| self.write_bytes(topic, t_ns, &bytes));
+        self.buffer = bytes;
+        written
+    }
+
+    /// One message already encoded: to the file, and to the viewers.
     fn write_bytes(
         &mut self,
         topic: &'static str,
         t_ns: u64,
         bytes: &[u8],
     ) -> Result<(), LogError> {
-        let channel = self
-            .channels
-            .iter()
-            .find(|(t, _)| *t == topic)
-            .map(|(_, c)| *c)
-            .ok_or_else(|| LogError(format!("{topic} is not a topic of this log")))?;
+        let channel = self.channel(topic)?;
+        let (id, live) = (channel.id, channel.live);
         self.sequence = self.sequence.wrapping_add(1);
+        let time = EPOCH_NS + t_ns;
         self.mcap
             .write_to_known_channel(
                 &mcap::records::MessageHeader {
-                    channel_id: channel,
+                    channel_id: id,
                     sequence: self.sequence,
-                    log_time: EPOCH_NS + t_ns,
-                    publish_time: EPOCH_NS + t_ns,
+                    log_time: time,
+                    publish_time: time,
                 },
                 bytes,
             )
             .map_err(|e| error(&self.path, e))?;
+        if let (Some(server), Some(channel)) = (&self.live, live) {
+            server.publish(channel, time, bytes);
+        }
         *self.counts.entry(topic).or_insert(0) += 1;
         self.last_ns = self.last_ns.max(t_ns);
         Ok(())
     }
 
     fn tick(&mut self, r: &TickRecord) -> Result<(), LogError> {
-        use serde::Serialize;
-        let t = r.t_ns;
-        let names = std::mem::take(&mut self.joint_names);
-        let by = |values| ByJoint {
-            names: &names,
-            values,
-        };
-        #[derive(Serialize)]
-        struct JointStates<'a> {
-            cycle: u64,
-            name: &'a [String],
-            position: &'a [f64],
-            velocity: &'a [f64],
-            measured_position: &'a [f64],
-            measured_velocity: &'a [f64],
-        }
-        #[derive(Serialize)]
-        struct Pair<'a> {
-            position: ByJoint<'a>,
-            velocity: ByJoint<'a>,
-        }
-        #[derive(Serialize)]
-        struct Torque<'a> {
-            commanded: ByJoint<'a>,
-            applied: ByJoint<'a>,
-            command_cycle: ByJoint<'a>,
-            apply_delay_s: ByJoint<'a>,
-        }
-        #[derive(Serialize)]
-        struct Cycle {
-            cycle: u64,
-            commands_applied: u32,
-            late_commands: u32,
-            release_jitter_s: f64,
-            overrun: bool,
-        }
-        let keep = |topic: &str| self.selection.keeps(topic, r.cycle);
-        let wanted = [
-            keep(schema::JOINT_STATES.0),
-            keep(schema::REFERENCE.0),
-            keep(schema::TRACKING_ERROR.0),
-            keep(schema::TORQUE.0),
-            keep(schema::CYCLE.0),
-        ];
-        let result = (|| {
-            if wanted[0] {
-                self.write(
-                    schema::JOINT_STATES.0,
-                    t,
-                    &JointStates {
-                        cycle: r.cycle,
-                        name: &names,
-                        position: &r.true_position,
-                        velocity: &r.true_velocity,
-                        measured_position: &r.measured_position,
-                        measured_velocity: &r.measured_velocity,
-                    },
-                )?;
-            }
-            if wanted[1] {
-                let reference = Pair {
-                    position: by(Values::Plain(&r.reference_position)),
-                    velocity: by(Values::Plain(&r.reference_velocity)),
-                };
-                self.write(schema::REFERENCE.0, t, &reference)?;
-            }
-            if wanted[2] {
-                let tracking = by(Values::Difference(&r.true_position, &r.reference_position));
-                self.write(schema::TRACKING_ERROR.0, t, &tracking)?;
-            }
-            if wanted[3] {
-                let torque = Torque {
-                    commanded: by(Values::Plain(&r.commanded_torque)),
-                    applied: by(Values::Plain(&r.applied_torque)),
-                    command_cycle: by(Values::Count(&r.command_cycle)),
-                    apply_delay_s: by(Values::Seconds(&r.command_delay_ns)),
-                };
-                self.write(schema::TORQUE.0, t, &torque)?;
-            }
-            if wanted[4] {
-                let sched = Cycle {
-                    cycle: r.cycle,
-                    commands_applied: r.commands_applied,
-                    late_commands: r.late_commands,
-                    release_jitter_s: r.jitter_ns as f64 * 1e-9,
-                    overrun: r.overrun,
-                };
-                self.write(schema::CYCLE.0, t, &sched)?;
-            }
-            Ok(())
-        })();
-        self.joint_names = names;
+        let mut s = std::mem::take(&mut self.scratch);
+        let result = self.write_tick(r, &mut s);
+        self.scratch = s;
         result?;
-        let moving = self.selection.keeps(schema::TF.0, r.cycle);
-        if let Some(kinematics) = self.kinematics.as_mut().filter(|_| moving || r.cycle == 0) {
-            kinematics(&r.true_position, &mut self.frames);
-            let stamp = json!({ "sec": (EPOCH_NS + t) / 1_000_000_000, "nsec": (EPOCH_NS + t) % 1_000_000_000 });
-            let transforms = |frames: &[FrameTransform], fixed: bool| -> Vec<Value> {
-                frames
-                    .iter()
-                    .filter(|f| f.fixed == fixed)
-                    .map(|f| {
-                        json!({
-                            "timestamp": stamp, "parent_frame_id": f.parent, "child_frame_id": f.child,
-                            "translation": {"x": f.translation[0], "y": f.translation[1], "z": f.translation[2]},
-                            "rotation": {"x": f.rotation[0], "y": f.rotation[1], "z": f.rotation[2], "w": f.rotation[3]},
-                        })
-                    })
-                    .collect()
-            };
-            // A frame welded to its parent is published once, at the first sample.
-            if r.cycle == 0 {
-                let fixed = transforms(&self.frames, true);
-                if !fixed.is_empty() {
-                    self.write(schema::TF_STATIC.0, t, &json!({ "transforms": fixed }))?;
-                }
-            }
-            if moving {
-                let frames = transforms(&self.frames, false);
-                self.write(schema::TF.0, t, &json!({ "transforms": frames }))?;
-            }
-        }
         if (r.cycle + 1).is_multiple_of(self.flush_every) {
             // Closes the chunk: what a SIGKILL can lose is bounded by one simulated second.
             self.mcap.flush().map_err(|e| error(&self.path, e))?;
@@ -338,71 +329,146 @@ impl Writer {
         Ok(())
     }
 
-    fn message(&mut self, m: &MessageRecord) -> Result<(), LogError> {
-        #[derive(serde::Serialize)]
-        struct Hop<'a> {
-            link: &'a str,
-            start_s: f64,
-            end_s: f64,
-            host_s: f64,
+    fn write_tick(&mut self, r: &TickRecord, s: &mut Scratch) -> Result<(), LogError> {
+        let (t, timestamp) = (r.t_ns, seconds(r.t_ns));
+        let keep = |topic: &str| self.selection.keeps(topic, r.cycle);
+        let [states, reference, tracking, torque, cycle, moving] = [
+            schema::JOINT_STATES,
+            schema::REFERENCE,
+            schema::TRACKING_ERROR,
+            schema::TORQUE,
+            schema::CYCLE,
+            schema::TF,
+        ]
+        .map(|(topic, _)| keep(topic));
+        if states {
+            let m = &mut s.states;
+            m.timestamp = timestamp;
+            m.cycle = r.cycle;
+            refill(&mut m.position, r.true_position.iter().copied());
+            refill(&mut m.velocity, r.true_velocity.iter().copied());
+            refill(
+                &mut m.measured_position,
+                r.measured_position.iter().copied(),
+            );
+            refill(
+                &mut m.measured_velocity,
+                r.measured_velocity.iter().copied(),
+            );
+            self.write(schema::JOINT_STATES.0, t, m)?;
         }
-        #[derive(serde::Serialize)]
-        struct Message<'a> {
-            channel: &'a str,
-            seq: u64,
-            cycle: u64,
-            sent_s: f64,
-            delivered_s: f64,
-            emulated_s: f64,
-            host_s: f64,
-            hops: &'a [Hop<'a>],
+        if reference {
+            let m = &mut s.reference;
+            m.timestamp = timestamp;
+            refill(&mut m.position, r.reference_position.iter().copied());
+            refill(&mut m.velocity, r.reference_velocity.iter().copied());
+            self.write(schema::REFERENCE.0, t, m)?;
         }
-        if !self.selection.keeps(schema::MESSAGES.0, m.cycle) {
+        if tracking {
+            let m = &mut s.error;
+            m.timestamp = timestamp;
+            let difference = r.true_position.iter().zip(&r.reference_position);
+            refill(&mut m.error, difference.map(|(q, q_d)| q - q_d));
+            self.write(schema::TRACKING_ERROR.0, t, m)?;
+        }
+        if torque {
+            let m = &mut s.torque;
+            m.timestamp = timestamp;
+            refill(&mut m.commanded, r.commanded_torque.iter().copied());
+            refill(&mut m.applied, r.applied_torque.iter().copied());
+            let cycle = |&c: &u64| if c == NONE { -1 } else { c as i64 };
+            refill(&mut m.command_cycle, r.command_cycle.iter().map(cycle));
+            let delay = |&d: &u64| if d == NONE { -1.0 } else { seconds(d) };
+            refill(&mut m.apply_delay_s, r.command_delay_ns.iter().map(delay));
+            self.write(schema::TORQUE.0, t, m)?;
+        }
+        if cycle {
+            s.cycle = proto::Cycle {
+                timestamp,
+                cycle: r.cycle,
+                commands_applied: r.commands_applied,
+                late_commands: r.late_commands,
+                release_jitter_s: r.jitter_ns as f64 * 1e-9,
+                overrun: r.overrun,
+            };
+            self.write(schema::CYCLE.0, t, &s.cycle)?;
+        }
+        let Some(kinematics) = self.kinematics.as_mut().filter(|_| moving || r.cycle == 0) else {
+            return Ok(());
+        };
+        kinematics(&r.true_position, &mut self.frames);
+        let stamp = foxglove::messages::Timestamp::new(
+            ((EPOCH_NS + t) / 1_000_000_000) as u32,
+            ((EPOCH_NS + t) % 1_000_000_000) as u32,
+        );
+        let fill = |out: &mut FrameTransforms, frames: &[FrameTransform], fixed: bool| {
+            let frames = frames.iter().filter(|f| f.fixed == fixed);
+            out.transforms
+                .resize_with(frames.clone().count(), Transform::default);
+            for (m, f) in out.transforms.iter_mut().zip(frames) {
+                m.timestamp = Some(stamp);
+                if m.parent_frame_id != f.parent {
+                    m.parent_frame_id.clone_from(&f.parent);
+                }
+                if m.child_frame_id != f.child {
+                    m.child_frame_id.clone_from(&f.child);
+                }
+                let [x, y, z] = f.translation;
+                m.translation = Some(Vector3 { x, y, z });
+                let [x, y, z, w] = f.rotation;
+                m.rotation = Some(Quaternion { x, y, z, w });
+            }
+        };
+        // A frame welded to its parent is published once, at the first sample.
+        if r.cycle == 0 && self.selection.has(schema::TF_STATIC.0) {
+            fill(&mut s.fixed, &self.frames, true);
+            if !s.fixed.transforms.is_empty() {
+                self.write(schema::TF_STATIC.0, t, &s.fixed)?;
+            }
+        }
+        if moving {
+            fill(&mut s.moving, &self.frames, false);
+            self.write(schema::TF.0, t, &s.moving)?;
+        }
+        Ok(())
+    }
+
+    fn message(&mut self, r: &MessageRecord) -> Result<(), LogError> {
+        if !self.selection.keeps(schema::MESSAGES.0, r.cycle) {
             return Ok(());
         }
-        let (label, links) = self.logical.get(m.channel as usize).ok_or_else(|| {
+        let (label, links) = self.logical.get(r.channel as usize).ok_or_else(|| {
             LogError(format!(
                 "a message of channel {} is not in the header",
-                m.channel
+                r.channel
             ))
         })?;
-        let hops = m.hops as usize;
+        let hops = r.hops as usize;
         if hops > MAX_HOPS || hops > links.len() {
             return Err(LogError(format!("a message of {label} with {hops} hops")));
         }
-        let seconds = |ns: u64| ns as f64 * 1e-9;
-        let mut hop = [const {
-            Hop {
-                link: "",
-                start_s: 0.0,
-                end_s: 0.0,
-                host_s: 0.0,
-            }
-        }; MAX_HOPS];
-        for i in 0..hops {
-            hop[i] = Hop {
-                link: &links[i],
-                start_s: seconds(m.hop_start_ns[i]),
-                end_s: seconds(m.hop_end_ns[i]),
-                host_s: f64::from(m.host_hop_ns[i]) * 1e-9,
-            };
+        let mut m = std::mem::take(&mut self.scratch.message);
+        m.timestamp = seconds(r.delivered_ns);
+        if m.channel != *label {
+            m.channel.clone_from(label);
         }
-        let value = Message {
-            channel: label,
-            seq: m.seq,
-            cycle: m.cycle,
-            sent_s: seconds(m.sent_ns),
-            delivered_s: seconds(m.delivered_ns),
-            emulated_s: seconds(m.delivered_ns.saturating_sub(m.sent_ns)),
-            host_s: seconds(m.host_ns),
-            hops: &hop[..hops],
-        };
-        // The record borrows the header's labels: serialize it into the buffer taken out.
-        let mut bytes = std::mem::take(&mut self.buffer);
-        serialize(&mut bytes, schema::MESSAGES.0, m.delivered_ns, &value)
-            .map_err(|e| error(&self.path, e))?;
-        let written = self.write_bytes(schema::MESSAGES.0, m.delivered_ns, &bytes);
-        self.buffer = bytes;
+        m.seq = r.seq;
+        m.cycle = r.cycle;
+        m.sent_s = seconds(r.sent_ns);
+        m.delivered_s = seconds(r.delivered_ns);
+        m.emulated_s = seconds(r.delivered_ns.saturating_sub(r.sent_ns));
+        m.host_s = seconds(r.host_ns);
+        m.hops.resize_with(hops, proto::Hop::default);
+        for (i, hop) in m.hops.iter_mut().enumerate() {
+            if hop.link != links[i] {
+                hop.link.clone_from(&links[i]);
+            }
+            hop.start_s = seconds(r.hop_start_ns[i]);
+            hop.end_s = seconds(r.hop_end_ns[i]);
+            hop.host_s = f64::from(r.host_hop_ns[i]) * 1e-9;
+        }
+        let written = self.write(schema::MESSAGES.0, r.delivered_ns, &m);
+        self.scratch.message = m;
         written
     }
 
@@ -413,16 +479,13 @@ impl Writer {
         if !self.selection.keeps(schema::PARAMS.0, r.cycle) {
             return Ok(());
         }
-        #[derive(serde::Serialize)]
-        struct Params<'a> {
-            cycle: u64,
-            theta: &'a [f64],
-        }
-        let value = Params {
-            cycle: r.cycle,
-            theta: &r.values,
-        };
-        self.write(schema::PARAMS.0, r.t_ns, &value)
+        let mut m = std::mem::take(&mut self.scratch.params);
+        m.timestamp = seconds(r.t_ns);
+        m.cycle = r.cycle;
+        refill(&mut m.theta, r.values.iter().copied());
+        let written = self.write(schema::PARAMS.0, r.t_ns, &m);
+        self.scratch.params = m;
+        written
     }
 
     fn write_item(&mut self, item: &Item) -> Result<(), LogError> {
@@ -430,11 +493,8 @@ impl Writer {
             Item::Tick(r) => self.tick(r),
             Item::Message(m) => self.message(m),
             Item::Estimates(r) => self.estimates(r),
-            Item::Summary(topic, v) => {
-                let t = self.last_ns;
-                self.write(topic, t, v)
-            }
-            Item::Event(topic, t_ns, v) => self.write(topic, *t_ns, v),
+            Item::Summary(topic, v) => self.write_value(topic, self.last_ns, v),
+            Item::Event(topic, t_ns, v) => self.write_value(topic, *t_ns, v),
         }
     }
 
@@ -456,12 +516,25 @@ impl Writer {
         // The queue closes when the run ends, fails or unwinds: finish whatever happened.
         // After an error, records still go back, so the run never waits for one in vain.
         let mut result = Ok(());
-        for item in queue {
+        loop {
+            let item = match queue.try_recv() {
+                Ok(item) => item,
+                // Nothing queued: look again shortly instead of blocking on the queue. A
+                // blocked receiver makes every send of the run's thread a futex wake-up
+                // (microseconds each, five a cycle); a polled one costs the run nothing.
+                Err(TryRecvError::Empty) => {
+                    std::thread::sleep(POLL);
+                    continue;
+                }
+                Err(TryRecvError::Disconnected) => break,
+            };
             if result.is_ok() {
                 result = self.write_item(&item);
             }
             self.recycle(item);
         }
+        // The viewers first: nothing more will come.
+        drop(self.live.take());
         self.mcap.finish().map_err(|e| error(&self.path, e))?;
         std::fs::rename(&self.partial, &self.path).map_err(|e| {
             error(
@@ -476,80 +549,4 @@ impl Writer {
                 .collect()
         })
     }
-}
-
-/// Per-joint values of a tick, as they are written.
-#[derive(Clone, Copy)]
-enum Values<'a> {
-    Plain(&'a [f64]),
-    /// a - b
-    Difference(&'a [f64], &'a [f64]),
-    /// A count, null for [`NONE`].
-    Count(&'a [u64]),
-    /// ns as s, null for [`NONE`].
-    Seconds(&'a [u64]),
-}
-
-/// An object with one entry per joint name, serialized without building a map.
-struct ByJoint<'a> {
-    names: &'a [String],
-    values: Values<'a>,
-}
-
-impl serde::Serialize for ByJoint<'_> {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        use serde::ser::SerializeMap;
-        let mut map = s.serialize_map(Some(self.names.len()))?;
-        for (j, name) in self.names.iter().enumerate() {
-            let none = |v: u64| v == NONE;
-            match self.values {
-                Values::Plain(v) => map.serialize_entry(name, &v[j])?,
-                Values::Difference(a, b) => map.serialize_entry(name, &(a[j] - b[j]))?,
-                Values::Count(v) => map.serialize_entry(name, &(!none(v[j])).then_some(v[j]))?,
-                Values::Seconds(v) => {
-                    map.serialize_entry(name, &(!none(v[j])).then(|| v[j] as f64 * 1e-9))?
-                }
-            }
-        }
-        map.end()
-    }
-}
-
-/// Serialize `value` (a JSON object) into `bytes`. The project's own topics get a leading
-/// `timestamp`, the message's virtual time in s from the first sample, which plotting tools
-/// can take as the time axis; the well-known schemas (`foxglove.FrameTransforms`,
-/// `std_msgs/String`) are written as their schemas define them.
-fn serialize(
-    bytes: &mut Vec<u8>,
-    topic: &str,
-    t_ns: u64,
-    value: &impl serde::Serialize,
-) -> Result<(), serde_json::Error> {
-    use std::io::Write as _;
-    bytes.clear();
-    if schema::WELL_KNOWN.contains(&topic) {
-        return serde_json::to_writer(&mut *bytes, value);
-    }
-    // The exact decimal of the integer nanoseconds: no rounding through a float.
-    let _ = write!(
-        bytes,
-        "{{\"timestamp\":{}.{:09}",
-        t_ns / 1_000_000_000,
-        t_ns % 1_000_000_000
-    );
-    let at = bytes.len();
-    serde_json::to_writer(&mut *bytes, value)?;
-    match &bytes[at..] {
-        b"{}" => {
-            bytes.truncate(at);
-            bytes.push(b'}');
-        }
-        [b'{', ..] => bytes[at] = b',',
-        _ => {
-            return Err(serde::ser::Error::custom(format!(
-                "a message of {topic} is not a JSON object"
-            )));
-        }
-    }
-    Ok(())
 }

@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use xpdcs_log::{LogHeader, Logger, MessageRecord};
+use xpdcs_log::{Encoding, LogHeader, Logger, MessageRecord, schema};
 
 fn header() -> LogHeader {
     LogHeader {
@@ -16,6 +16,8 @@ fn header() -> LogHeader {
         channels: vec![("state0".into(), vec!["act0->ctrl".into()])],
         rate_hz: 800.0,
         selection: Default::default(),
+        encoding: Default::default(),
+        live: None,
     }
 }
 
@@ -86,4 +88,96 @@ fn a_panic_still_finishes_the_file() {
         "every cycle handed over before the panic is in the file"
     );
     std::fs::remove_file(&path).ok();
+}
+
+/// Every message of a log, decoded, by topic in file order.
+fn decoded(path: &Path) -> Vec<(String, serde_json::Value)> {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| {
+            let m = m.unwrap();
+            (m.channel.topic.clone(), xpdcs_log::decode(&m).unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn both_encodings_carry_the_same_values() {
+    let mut logs = Vec::new();
+    for encoding in [Encoding::Protobuf, Encoding::Json] {
+        let path = std::env::temp_dir().join(format!(
+            "xpdcs-log-{}-{}.mcap",
+            encoding.as_str(),
+            std::process::id()
+        ));
+        let logger = Logger::create(
+            &path,
+            LogHeader {
+                encoding,
+                ..header()
+            },
+        )
+        .unwrap();
+        for k in 0..100u64 {
+            logger
+                .tick(|r| {
+                    r.cycle = k;
+                    r.t_ns = k * 1_250_000;
+                    r.true_position = vec![0.1 * k as f64, -1e-7];
+                    r.reference_position = vec![0.1 * k as f64 + 1e-3, 0.0];
+                    r.command_cycle = vec![k.saturating_sub(1), xpdcs_log::NONE];
+                    r.command_delay_ns = vec![38_300, xpdcs_log::NONE];
+                    r.jitter_ns = 12;
+                })
+                .unwrap();
+            logger
+                .message(&MessageRecord {
+                    seq: k,
+                    cycle: k,
+                    sent_ns: k * 1_250_000,
+                    delivered_ns: k * 1_250_000 + 6_700,
+                    hops: 1,
+                    ..MessageRecord::default()
+                })
+                .unwrap();
+            logger
+                .estimates(k * 1_250_000, k, &[1.0, 2.0, 3.0])
+                .unwrap();
+        }
+        let latency = serde_json::json!({
+            "channel": "state0", "messages": 100, "overwritten": 0, "predicted_s": 6.7e-6,
+            "emulated_p50_s": 6.7e-6, "emulated_p99_s": 6.7e-6, "emulated_max_s": 6.7e-6,
+            "host_p50_s": 1e-6, "host_p99_s": 2e-6, "host_max_s": 3e-6,
+        });
+        logger.summary(schema::LATENCY.0, &latency).unwrap();
+        let safety = serde_json::json!({
+            "time_s": 0.05, "node": "act0", "joint": "shoulder", "event": "watchdog",
+            "action": "brake", "value": 0.005,
+        });
+        logger.event(schema::SAFETY.0, 50_000_000, &safety).unwrap();
+        // A field the message type lacks is refused, not dropped.
+        let mut wrong = latency.clone();
+        wrong["latency_us"] = serde_json::json!(6.7);
+        logger.summary(schema::LATENCY.0, &wrong).unwrap();
+        let error = logger.finish().unwrap_err();
+        assert!(error.0.contains("latency_us"), "{error}");
+        logs.push(decoded(&path));
+        std::fs::remove_file(&path).ok();
+    }
+    let (protobuf, json) = (&logs[0], &logs[1]);
+    assert_eq!(protobuf.len(), json.len());
+    assert_eq!(protobuf, json, "one shape whichever the encoding");
+    let states = &protobuf
+        .iter()
+        .find(|(t, _)| t == "/joint_states")
+        .unwrap()
+        .1;
+    assert_eq!(states["name"], serde_json::json!(["shoulder", "elbow"]));
+    let torque = &protobuf.iter().find(|(t, _)| t == "/torque").unwrap().1;
+    assert_eq!(torque["command_cycle"], serde_json::json!([0, -1]));
+    assert_eq!(torque["apply_delay_s"], serde_json::json!([3.83e-5, -1.0]));
+    let safety = &protobuf.iter().find(|(t, _)| t == "/safety").unwrap().1;
+    assert_eq!(safety["timestamp"], 0.05);
+    assert_eq!(safety["action"], "brake");
 }

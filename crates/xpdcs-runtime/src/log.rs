@@ -109,11 +109,15 @@ pub fn create(
         kinematics: Some(kinematics),
         rate_hz: topology.rate_hz,
         selection: options.log_selection.clone(),
+        encoding: options.log_encoding,
+        live: options.live.clone(),
     };
     // The path is the user's: a log that cannot be created is bad input, found before any
     // cycle runs.
-    Logger::create(path, header)
-        .map_err(|e| RunError::input(format!("{e} (choose a writable --out FILE.mcap)")))
+    Logger::create(path, header).map_err(|e| match e.0.starts_with("--live") {
+        true => RunError::input(e.0),
+        false => RunError::input(format!("{e} (choose a writable --out FILE.mcap)")),
+    })
 }
 
 /// Write what only the end of the run knows, so `xpdcs report` can repeat the summary, and

@@ -59,6 +59,10 @@ pub struct RunOptions {
     pub log: Option<std::path::PathBuf>,
     /// Which messages of the log's high-rate topics to keep (all by default).
     pub log_selection: xpdcs_log::selection::Selection,
+    /// How the log's messages are encoded (protobuf by default).
+    pub log_encoding: xpdcs_log::Encoding,
+    /// Serve the log's channels to Foxglove viewers over WebSocket while the run goes on.
+    pub live: Option<xpdcs_log::LiveAddress>,
     /// Process isolation: how to start one transputer (the program and the arguments that
     /// rebuild this run's experiment); `--node`, `--prefix` and `--root` are appended.
     pub launcher: Option<Launcher>,
@@ -82,6 +86,8 @@ impl RunOptions {
             duration_s: None,
             log: None,
             log_selection: Default::default(),
+            log_encoding: Default::default(),
+            live: None,
             launcher: None,
             progress: None,
             stall: DEFAULT_STALL,

@@ -34,7 +34,7 @@ pub fn from_log_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
 }
 
 fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
-    let meta = metadata(bytes)?;
+    let meta = xpdcs_log::run_metadata(bytes)?;
     let get = |k: &str| {
         meta.get(k)
             .cloned()
@@ -92,16 +92,20 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
         if !wanted.contains(&topic) {
             continue;
         }
-        let v: Value =
-            serde_json::from_slice(&message.data).map_err(|e| format!("{topic}: not JSON: {e}"))?;
+        let v: Value = xpdcs_log::decode(&message)?;
         let number = |v: &Value, k: &str| {
             v[k].as_f64()
                 .ok_or_else(|| format!("{topic}: field '{k}' missing"))
         };
         match topic {
             t if t == schema::TRACKING_ERROR.0 => {
-                for (j, name) in names.iter().enumerate() {
-                    error[j] = number(&v, name)?;
+                let values = v["error"].as_array().filter(|e| e.len() == names.len());
+                let values =
+                    values.ok_or_else(|| format!("{topic}: one error per joint expected"))?;
+                for (e, value) in error.iter_mut().zip(values) {
+                    *e = value
+                        .as_f64()
+                        .ok_or_else(|| format!("{topic}: an error is not a number"))?;
                 }
                 norms.add(&error, 1.0 / rate_hz);
                 cycles += 1;
@@ -135,7 +139,14 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
         skipped_samples: 0,
         trajectory_fnv1a: String::new(),
         deadlock: None,
-        apply_s: vec![[0.0; 3]; names.len()],
+        apply_s: vec![
+            crate::summary::ApplyDelay {
+                predicted_s: 0.0,
+                p50_s: 0.0,
+                max_s: 0.0,
+            };
+            names.len()
+        ],
         saturated_commands: vec![0; names.len()],
         stale_states: vec![0; names.len()],
         outcome: crate::summary::Outcome::Interrupted,
@@ -174,9 +185,9 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
                 l2_paper: norms.l2_paper(j),
                 rms: norms.rms(j),
                 max_abs: norms.max_abs(j),
-                predicted_apply_s: end.apply_s[j][0],
-                apply_delay_p50_s: end.apply_s[j][1],
-                apply_delay_max_s: end.apply_s[j][2],
+                predicted_apply_s: end.apply_s[j].predicted_s,
+                apply_delay_p50_s: end.apply_s[j].p50_s,
+                apply_delay_max_s: end.apply_s[j].max_s,
                 saturated_commands: end.saturated_commands[j],
                 stale_states: end.stale_states[j],
             })
@@ -210,19 +221,4 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
 /// An end-of-run record as the summary type it was written from.
 fn record<T: serde::de::DeserializeOwned>(topic: &str, v: Value) -> Result<T, String> {
     serde_json::from_value(v).map_err(|e| format!("{topic}: {e}"))
-}
-
-/// The run's metadata record.
-fn metadata(bytes: &[u8]) -> Result<BTreeMap<String, String>, String> {
-    let summary = mcap::Summary::read(bytes)
-        .map_err(|e| format!("the file was not finished or is damaged ({e}): a run killed before it could close its log leaves its complete chunks readable by a streaming MCAP reader"))?
-        .ok_or_else(|| "the file was not finished (no summary section): the run was killed before it could close its log; its complete chunks are still readable by a streaming MCAP reader".to_string())?;
-    for index in &summary.metadata_indexes {
-        if index.name == "xpdcs.run" {
-            let record =
-                mcap::read::metadata(bytes, index).map_err(|e| format!("metadata: {e}"))?;
-            return Ok(record.metadata);
-        }
-    }
-    Err("no xpdcs.run metadata: is this an xpdcs run log?".to_string())
 }

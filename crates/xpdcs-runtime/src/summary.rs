@@ -130,8 +130,8 @@ pub struct RunEnd {
     pub skipped_samples: u64,
     pub trajectory_fnv1a: String,
     pub deadlock: Option<Deadlock>,
-    /// Per joint: the predicted, median and largest delay from sample to application, s.
-    pub apply_s: Vec<[f64; 3]>,
+    /// Per joint: the delay from sample to application.
+    pub apply_s: Vec<ApplyDelay>,
     /// Per joint: commands saturated at the effort limit, and states the controller's
     /// policy stood in for.
     pub saturated_commands: Vec<u64>,
@@ -139,6 +139,16 @@ pub struct RunEnd {
     pub outcome: Outcome,
     pub faults: Vec<FaultRecord>,
     pub safety: Vec<SafetyRecord>,
+}
+
+/// One joint's delay from sample to command application, s.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ApplyDelay {
+    /// The static model's.
+    pub predicted_s: f64,
+    /// The emulated delays' median and largest.
+    pub p50_s: f64,
+    pub max_s: f64,
 }
 
 /// How a run ended. A run that returns a summary completed, safe-stopped or deadlocked;
@@ -546,12 +556,10 @@ impl Summary {
             apply_s: self
                 .joints
                 .iter()
-                .map(|j| {
-                    [
-                        j.predicted_apply_s,
-                        j.apply_delay_p50_s,
-                        j.apply_delay_max_s,
-                    ]
+                .map(|j| ApplyDelay {
+                    predicted_s: j.predicted_apply_s,
+                    p50_s: j.apply_delay_p50_s,
+                    max_s: j.apply_delay_max_s,
                 })
                 .collect(),
         }

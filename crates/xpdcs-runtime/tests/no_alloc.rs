@@ -36,6 +36,8 @@ fn allocations_of_a_run(seconds: f64, law: LawName) -> (usize, usize) {
         launcher: None,
         stall: xpdcs_runtime::DEFAULT_STALL,
         log_selection: Default::default(),
+        log_encoding: Default::default(),
+        live: None,
         progress: None,
     };
     exclude_size(ICEORYX2_SAMPLE_RC);

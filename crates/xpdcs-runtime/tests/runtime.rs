@@ -607,7 +607,7 @@ fn a_nine_joint_arm_runs_and_logs_every_estimate() {
     for message in mcap::MessageStream::new(&bytes).unwrap() {
         let message = message.unwrap();
         if message.channel.topic == "/anlct/params" {
-            let v: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
+            let v: serde_json::Value = xpdcs_log::decode(&message).unwrap();
             assert_eq!(v["theta"].as_array().unwrap().len(), 90);
             evaluations += 1;
         }

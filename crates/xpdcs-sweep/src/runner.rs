@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use xpdcs_control::Setpoint;
 use xpdcs_runtime::Progress;
-use xpdcs_runtime::{IsolationMode, Pacing, RunOptions, Summary};
+use xpdcs_runtime::{IsolationMode, RunOptions, Summary};
 
 use crate::grid::{Cell, Grid};
 
@@ -81,14 +81,9 @@ pub fn log_name(index: usize, cell: &Cell) -> String {
 
 fn run_cell(cell: &Cell, log: Option<PathBuf>, progress: Progress) -> CellOutcome {
     let options = RunOptions {
-        isolation: IsolationMode::Inline,
-        pacing: Pacing::Fast,
-        duration_s: None,
         log,
-        launcher: None,
-        stall: xpdcs_runtime::DEFAULT_STALL,
-        log_selection: Default::default(),
         progress: Some(progress),
+        ..RunOptions::new(IsolationMode::Inline)
     };
     let outcome =
         xpdcs_runtime::run(cell.bound.clone(), &cell.experiment, options).map_err(|e| {

@@ -100,8 +100,13 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
         match topic {
             t if t == schema::TRACKING_ERROR.0 => {
                 let values = v["error"].as_array().filter(|e| e.len() == names.len());
-                let values =
-                    values.ok_or_else(|| format!("{topic}: one error per joint expected"))?;
+                let values = values.ok_or_else(|| match v.get(names[0].as_str()) {
+                    // Logs before the protobuf encoding keyed the errors by joint name.
+                    Some(_) => format!(
+                        "{topic}: errors keyed by joint name, the layout of logs written before xpdcs logged protobuf; rerun the experiment to report it"
+                    ),
+                    None => format!("{topic}: one error per joint expected"),
+                })?;
                 for (e, value) in error.iter_mut().zip(values) {
                     *e = value
                         .as_f64()

@@ -86,6 +86,11 @@ pub(crate) trait Network {
     ) -> Result<(), RunError>;
     /// Stop every transputer; what each knows, by LP.
     fn stop(&mut self, records: &mut Records) -> Result<Vec<(Lp, Final)>, RunError>;
+    /// Realtime pacing, just before a release: wake every transputer so that it is looking
+    /// for its grant when the grant comes (virtual time is untouched: no message is sent).
+    fn wake(&mut self) -> Result<(), RunError> {
+        Ok(())
+    }
 }
 
 /// How the loop ended.
@@ -94,6 +99,9 @@ pub(crate) struct Ending {
     pub deadlock: Option<Deadlock>,
     pub finals: Vec<(Lp, Final)>,
 }
+
+/// How long before a deadline realtime pacing stops sleeping and spins.
+const SPIN_TO_DEADLINE: Duration = Duration::from_micros(200);
 
 /// Realtime pacing: sampling instants released at their deadlines in wall time.
 struct Pace {
@@ -108,18 +116,30 @@ impl Pace {
     }
 
     /// Everything before the next tick is done: wait for its deadline and release it.
-    fn release<S: Service>(&mut self, plan: &Plan, plant: &mut PlantLp<S>) {
+    fn release<S: Service>(
+        &mut self,
+        plan: &Plan,
+        plant: &mut PlantLp<S>,
+        net: &mut dyn Network,
+    ) -> Result<(), RunError> {
         let deadline = self.start + Duration::from_nanos(plan.clock.tick_ns(self.next));
         let overran = self.next > 0 && Instant::now() > deadline;
+        // Sleep to the last stretch and spin through it: a sleeping thread wakes tens of
+        // microseconds late on a busy host and up to milliseconds late on an idle one.
         let now = Instant::now();
-        if deadline > now {
-            std::thread::sleep(deadline - now);
+        if deadline > now + SPIN_TO_DEADLINE {
+            std::thread::sleep(deadline - now - SPIN_TO_DEADLINE);
+            net.wake()?;
+        }
+        while Instant::now() < deadline {
+            std::hint::spin_loop();
         }
         let late = Instant::now()
             .saturating_duration_since(deadline)
             .as_nanos() as i64;
         plant.release(late, overran);
         self.next += 1;
+        Ok(())
     }
 }
 
@@ -183,7 +203,7 @@ pub(crate) fn run<S: Service>(
             }
             match &mut pace {
                 Some(p) => {
-                    p.release(plan, plant);
+                    p.release(plan, plant, net)?;
                     continue;
                 }
                 None => {

@@ -126,6 +126,18 @@ impl<S: Service> Outlet<S> {
         Ok(())
     }
 
+    /// Wake the receiver without sending anything (a no-op where the service does not
+    /// wake its receiver).
+    pub fn wake(&self) -> Result<(), RunError> {
+        match &self.notifier {
+            Some(n) => n
+                .notify()
+                .map(|_| ())
+                .map_err(|e| RunError::transport("notify", e)),
+            None => Ok(()),
+        }
+    }
+
     /// Whether the receiving subscriber exists yet (the handshake before the run).
     pub fn connected(&self) -> bool {
         self.service.dynamic_config().number_of_subscribers() > 0

@@ -42,13 +42,16 @@ impl Patience {
         }
     }
 
-    fn wait<S: Service>(&self, ports: &Ports<S>) -> Result<(), RunError> {
+    /// Look again soon; after a sleep (woken, or its timeout), keep looking for `SPIN`:
+    /// what woke it is usually the first of a round's messages.
+    fn wait<S: Service>(&mut self, ports: &Ports<S>) -> Result<(), RunError> {
         if self.since.elapsed() < SPIN {
             std::thread::yield_now();
-            Ok(())
         } else {
-            ports.wait(IDLE)
+            ports.wait(IDLE)?;
+            self.since = Instant::now();
         }
+        Ok(())
     }
 }
 
@@ -194,7 +197,7 @@ impl<S: Service> Network for WireNetwork<'_, S> {
         records: &mut Records,
     ) -> Result<(), RunError> {
         let since = Instant::now();
-        let patience = Patience::new();
+        let mut patience = Patience::new();
         loop {
             let mut any = false;
             for id in 0..self.waiting.len() {
@@ -231,6 +234,10 @@ impl<S: Service> Network for WireNetwork<'_, S> {
                 patience.wait(&self.ports)?;
             }
         }
+    }
+
+    fn wake(&mut self) -> Result<(), RunError> {
+        self.grants.iter().try_for_each(Outlet::wake)
     }
 
     fn stop(&mut self, records: &mut Records) -> Result<Vec<(Lp, Final)>, RunError> {

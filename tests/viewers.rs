@@ -9,9 +9,11 @@ use std::collections::BTreeMap;
 use common::star_log;
 use serde_json::Value;
 
-/// One message of each topic of a 1 s star log, parsed.
-fn one_message_per_topic() -> BTreeMap<String, Value> {
-    let log = std::env::temp_dir().join(format!("xpdcs-viewers-{}.mcap", std::process::id()));
+/// One message of each topic of a 1 s star log, parsed; `test` names the log (tests run in
+/// parallel in one process).
+fn one_message_per_topic(test: &str) -> BTreeMap<String, Value> {
+    let log =
+        std::env::temp_dir().join(format!("xpdcs-viewers-{test}-{}.mcap", std::process::id()));
     let bytes = star_log(&log, "1");
     std::fs::remove_file(&log).ok();
     let mut first = BTreeMap::new();
@@ -51,7 +53,7 @@ fn field<'a>(message: &'a Value, fields: &[&str]) -> Option<&'a Value> {
 
 #[test]
 fn the_foxglove_layout_plots_fields_a_log_has() {
-    let topics = one_message_per_topic();
+    let topics = one_message_per_topic("foxglove");
     let layout: Value =
         serde_json::from_str(&std::fs::read_to_string("viewers/xpdcs.foxglove.json").unwrap())
             .unwrap();
@@ -105,7 +107,7 @@ fn the_foxglove_layout_plots_fields_a_log_has() {
 
 #[test]
 fn the_plotjuggler_layout_plots_fields_a_log_has() {
-    let topics = one_message_per_topic();
+    let topics = one_message_per_topic("plotjuggler");
     let text = std::fs::read_to_string("viewers/xpdcs.plotjuggler.xml").unwrap();
     let doc = roxmltree::Document::parse(&text).unwrap();
     let curves: Vec<&str> = doc

@@ -64,9 +64,7 @@ pub fn schema_data(message: &str, encoding: Encoding) -> Option<Cow<'static, [u8
             use foxglove::Encode as _;
             foxglove::messages::FrameTransforms::get_schema().map(|s| Cow::Owned(s.data.into()))
         }
-        Encoding::Protobuf => message
-            .starts_with("xpdcs.")
-            .then_some(Cow::Borrowed(proto::DESCRIPTORS)),
+        Encoding::Protobuf => schema::protobuf_schema(message).map(Cow::Owned),
     }
 }
 

@@ -63,6 +63,52 @@ pub fn json_schema(message: &str) -> Option<String> {
     }
 }
 
+/// The protobuf schema of one of the project's message types: `proto/xpdcs.proto`'s
+/// descriptor set cut down to that type and the types it uses, comments kept, so that each
+/// channel's schema record carries what it needs (the whole file is 16 kB, and a log
+/// stores every schema twice). `None` for a type that is not one of the log's.
+pub fn protobuf_schema(message: &str) -> Option<Vec<u8>> {
+    const MESSAGE_TYPE: i32 = 4; // FileDescriptorProto.message_type
+    let name = message.strip_prefix("xpdcs.")?;
+    let mut files = descriptors();
+    let file = files.file.first_mut()?;
+    let index = |name: &str| file.message_type.iter().position(|m| m.name() == name);
+    // The type and, transitively, the message types of its fields.
+    let mut keep = vec![index(name)?];
+    let mut at = 0;
+    while at < keep.len() {
+        for field in &file.message_type[keep[at]].field {
+            let used = field.type_name().rsplit('.').next().and_then(index);
+            if let Some(i) = used.filter(|i| !keep.contains(i)) {
+                keep.push(i);
+            }
+        }
+        at += 1;
+    }
+    keep.sort_unstable();
+    // Comments are located by path: renumber those of kept messages, drop the others'.
+    if let Some(info) = file.source_code_info.as_mut() {
+        info.location.retain_mut(|l| match l.path.as_slice() {
+            [MESSAGE_TYPE, i, ..] => match keep.iter().position(|k| *k as i32 == *i) {
+                Some(new) => {
+                    l.path[1] = new as i32;
+                    true
+                }
+                None => false,
+            },
+            _ => true,
+        });
+    }
+    let all = std::mem::take(&mut file.message_type);
+    file.message_type = all
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| keep.contains(i))
+        .map(|(_, m)| m)
+        .collect();
+    Some(prost::Message::encode_to_vec(&files))
+}
+
 fn descriptors() -> prost_types::FileDescriptorSet {
     prost::Message::decode(crate::proto::DESCRIPTORS).expect("the build wrote a descriptor set")
 }
@@ -193,5 +239,58 @@ mod tests {
         );
         assert_eq!(end["properties"]["apply_s"]["items"]["type"], "object");
         assert!(json_schema("xpdcs.Nothing").is_none());
+    }
+
+    #[test]
+    fn a_protobuf_schema_holds_its_type_and_the_types_it_uses() {
+        let names = |bytes: Vec<u8>| -> Vec<String> {
+            let set: prost_types::FileDescriptorSet = prost::Message::decode(&bytes[..]).unwrap();
+            set.file[0]
+                .message_type
+                .iter()
+                .map(|m| m.name().to_string())
+                .collect()
+        };
+        assert_eq!(
+            names(protobuf_schema(JOINT_STATES.1).unwrap()),
+            ["JointStates"]
+        );
+        assert_eq!(
+            names(protobuf_schema(MESSAGES.1).unwrap()),
+            ["Hop", "Message"]
+        );
+        let end = names(protobuf_schema(RUN_END.1).unwrap());
+        for used in [
+            "RunEnd",
+            "Deadlock",
+            "Wait",
+            "ApplyDelay",
+            "FaultRecord",
+            "SafetyAction",
+        ] {
+            assert!(end.iter().any(|n| n == used), "{used} in {end:?}");
+        }
+        assert_eq!(end.len(), 6);
+        // Comments stay with their messages.
+        let set: prost_types::FileDescriptorSet =
+            prost::Message::decode(&protobuf_schema(MESSAGES.1).unwrap()[..]).unwrap();
+        let file = &set.file[0];
+        let hop = file
+            .message_type
+            .iter()
+            .position(|m| m.name() == "Hop")
+            .unwrap();
+        let comment = file
+            .source_code_info
+            .as_ref()
+            .unwrap()
+            .location
+            .iter()
+            .find(|l| l.path == [4, hop as i32, 2, 0]);
+        assert_eq!(
+            comment.unwrap().leading_comments().trim(),
+            "The link direction, \"node->node\"."
+        );
+        assert!(protobuf_schema("xpdcs.Nothing").is_none());
     }
 }

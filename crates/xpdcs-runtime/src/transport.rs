@@ -120,10 +120,7 @@ impl<S: Service> Outlet<S> {
                 ),
             ));
         }
-        if let Some(n) = &self.notifier {
-            n.notify().map_err(|e| RunError::transport("notify", e))?;
-        }
-        Ok(())
+        self.wake()
     }
 
     /// Wake the receiver without sending anything (a no-op where the service does not

@@ -57,6 +57,11 @@ impl LiveAddress {
             .ok()
             .filter(|&p| p > 0)
             .ok_or_else(|| format!("--live '{text}': port '{port}' is not 1-65535: {fix}"))?;
+        // An IPv6 host is written in brackets, [::1]:8765.
+        let host = host
+            .strip_prefix('[')
+            .and_then(|h| h.strip_suffix(']'))
+            .unwrap_or(host);
         if host.is_empty() {
             return Err(format!("--live '{text}' has no host: {fix}"));
         }
@@ -69,7 +74,10 @@ impl LiveAddress {
 
 impl std::fmt::Display for LiveAddress {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}:{}", self.host, self.port)
+        match self.host.contains(':') {
+            true => write!(f, "[{}]:{}", self.host, self.port),
+            false => write!(f, "{}:{}", self.host, self.port),
+        }
     }
 }
 
@@ -425,7 +433,19 @@ mod tests {
                 port: 8765
             })
         );
-        for bad in ["8765", ":8765", "localhost:0", "localhost:99999", "h:x"] {
+        let v6 = LiveAddress::parse("[::1]:8765").unwrap();
+        assert_eq!(
+            (v6.host.as_str(), v6.to_string()),
+            ("::1", "[::1]:8765".into())
+        );
+        for bad in [
+            "8765",
+            ":8765",
+            "[]:8765",
+            "localhost:0",
+            "localhost:99999",
+            "h:x",
+        ] {
             let e = LiveAddress::parse(bad).unwrap_err();
             assert!(e.contains("HOST:PORT"), "{bad}: {e}");
         }

@@ -12,7 +12,8 @@ use crate::schema::{self, FRAME_TRANSFORMS, STRING};
 /// How a log's messages are encoded.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Encoding {
-    /// Binary and typed: the default, about a fifth of JSON's size.
+    /// Binary and typed: the default (a third of JSON's payload; the file is 17 % smaller,
+    /// MCAP's own framing being the rest).
     #[default]
     Protobuf,
     /// Human-readable, with a jsonschema per channel.
@@ -20,20 +21,10 @@ pub enum Encoding {
 }
 
 impl Encoding {
-    pub const NAMES: [&'static str; 2] = ["protobuf", "json"];
-
     pub fn as_str(self) -> &'static str {
         match self {
             Encoding::Protobuf => "protobuf",
             Encoding::Json => "json",
-        }
-    }
-
-    pub fn parse(name: &str) -> Option<Encoding> {
-        match name {
-            "protobuf" => Some(Encoding::Protobuf),
-            "json" => Some(Encoding::Json),
-            _ => None,
         }
     }
 

@@ -2,7 +2,7 @@
 
 Checks that the file is finished and that every channel has a schema. A protobuf log is
 decoded by `mcap-protobuf-support` from the descriptors the file carries (every message must
-parse, and /joint_states must hold one value per joint); every JSON message validates
+parse, and each /joint_states array must hold one value per joint); every JSON message validates
 against its channel's jsonschema. The message count of each channel must equal what the run
 reported (`log_messages` of `xpdcs run --json`).
 
@@ -45,7 +45,8 @@ def main(log_path: str, run_json: str) -> None:
         ):
             if channel.topic == "/joint_states":
                 joints = len(decoded.name)
-                assert len(decoded.position) == joints, decoded
+                arrays = ("position", "velocity", "reference_position", "error", "applied_torque", "apply_delay_s")
+                assert all(len(getattr(decoded, a)) == joints for a in arrays), decoded
             else:
                 assert len(decoded.transforms) > 0, decoded
     assert counts == expected, f"counts differ: file {counts}, run {expected}"

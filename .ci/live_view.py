@@ -52,7 +52,7 @@ async def watch(port: int) -> None:
                 subscription, log_time = struct.unpack_from("<IQ", frame, 1)
                 assert subscription == 7, subscription
                 states = JointStates.FromString(frame[13:])
-                assert len(states.name) == len(states.position) > 0, states
+                assert len(states.name) == len(states.position) == len(states.error) > 0, states
                 messages += 1
         print(
             f"live view: serverInfo, advertise, {messages} /joint_states messages on subscription 7, "

@@ -57,7 +57,7 @@ fn every_message_is_a_row_of_its_topic() {
         assert_eq!(rows[0][0], "time_s", "{topic}");
         assert!(rows.iter().all(|r| r.len() == rows[0].len()), "{topic}");
     }
-    // Virtual time first: the star's joint states come every 1.25 ms from 0.
+    // Virtual time first: the star's samples come every 1.25 ms from 0.
     let states = read_csv(&std::fs::read_to_string(out.join("joint_states.csv")).unwrap());
     let position = states[0].iter().position(|c| c == "position.1").unwrap();
     assert_eq!(states[1][0], "0.000000000");
@@ -71,7 +71,7 @@ fn every_message_is_a_row_of_its_topic() {
         "--csv",
         some.to_str().unwrap(),
         "--topics",
-        "/tracking_error,/torque",
+        "/joint_states,/tf",
     ]);
     assert!(run.status.success(), "{}", stderr(&run));
     let mut files: Vec<String> = std::fs::read_dir(&some)
@@ -79,7 +79,7 @@ fn every_message_is_a_row_of_its_topic() {
         .map(|e| e.unwrap().file_name().into_string().unwrap())
         .collect();
     files.sort();
-    assert_eq!(files, ["torque.csv", "tracking_error.csv"]);
+    assert_eq!(files, ["joint_states.csv", "tf.csv"]);
     let run = xpdcs(&[
         "export",
         log.to_str().unwrap(),

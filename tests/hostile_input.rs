@@ -463,7 +463,7 @@ fn crafted(rate_hz: &str) -> Vec<u8> {
         .unwrap();
         let schema = w.add_schema("e", "jsonschema", b"{}").unwrap();
         let channel = w
-            .add_channel(schema, "/tracking_error", "json", &Default::default())
+            .add_channel(schema, "/joint_states", "json", &Default::default())
             .unwrap();
         let header = mcap::records::MessageHeader {
             channel_id: channel,

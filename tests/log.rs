@@ -18,6 +18,10 @@ fn a_run_log_reads_back_with_every_message() {
         "2.5",
         "--out",
         path.to_str().unwrap(),
+        "--log-topics",
+        "all",
+        "--log-thin-hz",
+        "800",
         "--json",
     ]);
     assert!(
@@ -32,15 +36,7 @@ fn a_run_log_reads_back_with_every_message() {
     let reported: std::collections::BTreeMap<String, u64> =
         serde_json::from_value(doc["log_messages"].clone()).unwrap();
     assert_eq!(counts, reported);
-    for topic in [
-        "/joint_states",
-        "/reference",
-        "/tracking_error",
-        "/torque",
-        "/sched/cycle",
-        "/tf",
-        "/anlct/params",
-    ] {
+    for topic in ["/joint_states", "/tf", "/anlct/params"] {
         assert_eq!(
             counts.get(topic),
             Some(&2000),
@@ -116,7 +112,19 @@ fn timestamps_static_frames_and_the_layout_are_written_once() {
             assert!(!layout.is_empty());
         }
     }
-    assert!(stamped > 5 * 400, "{stamped}");
+    // /joint_states at every sample; /tf and /anlct/params at 100 Hz by default; the
+    // messages only on request.
+    assert!(stamped > 400 + 400 / 8, "{stamped}");
+    let counts: std::collections::BTreeMap<_, u64> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .fold(Default::default(), |mut c, m| {
+            *c.entry(m.unwrap().channel.topic.clone()).or_default() += 1;
+            c
+        });
+    assert_eq!(counts["/joint_states"], 400, "{counts:?}");
+    assert_eq!(counts["/tf"], 400 / 8, "{counts:?}");
+    assert_eq!(counts["/anlct/params"], 400 / 8, "{counts:?}");
+    assert!(!counts.contains_key("/net/messages"), "{counts:?}");
 }
 
 /// SIGINT and SIGTERM end a run with an error and a finished, readable log.
@@ -169,6 +177,8 @@ fn every_message_is_logged_hop_by_hop() {
         "process",
         "--out",
         path.to_str().unwrap(),
+        "--log-topics",
+        "default,/net/messages",
         "--json",
     ]);
     assert!(out.status.success(), "{}", common::stderr(&out));
@@ -274,7 +284,7 @@ fn a_thinned_log_keeps_what_was_asked_and_every_end_record() {
         "--duration",
         "2",
         "--log-topics",
-        "/joint_states,/tracking_error,/net/messages",
+        "/joint_states,/net/messages",
         "--log-every",
         "10",
         "--out",
@@ -288,12 +298,11 @@ fn a_thinned_log_keeps_what_was_asked_and_every_end_record() {
     );
     let counts = read_log(&path);
     assert_eq!(counts["/joint_states"], 160, "every 10th of 1600 cycles");
-    assert_eq!(counts["/tracking_error"], 160);
     assert!(
         (4 * 159..=4 * 160).contains(&counts["/net/messages"]),
         "{counts:?}"
     );
-    for gone in ["/reference", "/torque", "/sched/cycle", "/tf"] {
+    for gone in ["/tf", "/anlct/params"] {
         assert!(!counts.contains_key(gone), "{gone}: {counts:?}");
     }
     for kept in [
@@ -310,7 +319,13 @@ fn a_thinned_log_keeps_what_was_asked_and_every_end_record() {
     assert_eq!(report.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&report.stderr).contains("--log-every 10"));
     std::fs::remove_file(&path).ok();
-    for bad in [["--log-every", "0"], ["--log-topics", "/run/end"]] {
+    for bad in [
+        ["--log-every", "0"],
+        ["--log-topics", "/run/end"],
+        ["--log-topics", "/torque"],
+        ["--log-thin-hz", "0"],
+        ["--log-thin-hz", "nan"],
+    ] {
         let out = xpdcs(&[
             "run",
             "topologies/star.toml",

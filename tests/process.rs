@@ -70,7 +70,7 @@ fn inline_thread_and_process_runs_are_bit_identical() {
 }
 
 /// What must be equal across isolation modes: the trajectory, every command's emulated
-/// application (in the log's /torque, per cycle), the deadlock and the emulated latencies.
+/// application (in the log's /joint_states, per cycle), the deadlock and the emulated latencies.
 fn emulated(topology: &str, isolation: &str, duration: &str) -> serde_json::Value {
     let out = xpdcs(&[
         "run",

@@ -1,21 +1,21 @@
 //! `xpdcs recover`: a run killed with SIGKILL leaves an unfinished log; recovery keeps
-//! every completed second of it, and `report` reads the result as a partial run.
+//! every completed chunk of it (two simulated seconds each), and `report` reads the result as a partial run.
 
 mod common;
 
 use common::{partial_log, read_log, spawn_realtime_star, stderr, wait_for_size, xpdcs};
 
 #[test]
-fn a_killed_runs_log_recovers_its_completed_seconds() {
+fn a_killed_runs_log_recovers_its_completed_chunks() {
     let dir = std::env::temp_dir().join(format!("xpdcs-recover-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let log = dir.join("killed.mcap");
     let mut run = spawn_realtime_star(&log);
     // The file grows as chunks close, and its bytes are the same in every run of this
-    // deterministic experiment: past 1.3 MB it holds more than two simulated seconds (the
-    // logger closes a chunk at each second, and between them when one is full).
+    // deterministic experiment: the logger closes a chunk every two simulated seconds
+    // (about 200 kB of this run), so past 300 kB the first has been written whole.
     let partial = partial_log(&log, run.id());
-    wait_for_size(&partial, 1_300_000, std::time::Duration::from_secs(30));
+    wait_for_size(&partial, 300_000, std::time::Duration::from_secs(30));
     run.kill().unwrap();
     run.wait().unwrap();
     assert!(!log.exists() && partial.exists());
@@ -45,7 +45,7 @@ fn a_killed_runs_log_recovers_its_completed_seconds() {
     assert!(report.status.success(), "{}", stderr(&report));
     let summary: serde_json::Value = serde_json::from_slice(&report.stdout).unwrap();
     assert_eq!(summary["partial"], true);
-    assert_eq!(summary["cycles"].as_u64(), Some(counts["/tracking_error"]));
+    assert_eq!(summary["cycles"].as_u64(), Some(counts["/joint_states"]));
     let text = xpdcs(&["report", fixed.to_str().unwrap()]);
     assert!(String::from_utf8_lossy(&text.stdout).starts_with("PARTIAL"));
     // A whole log is copied as it is; the input is never the output.

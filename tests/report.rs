@@ -112,7 +112,7 @@ fn report_plots_a_run() {
             &["shoulder", "elbow", "|position error| (rad)"][..],
         ),
         ("torques.svg", &["shoulder commanded", "elbow applied"][..]),
-        ("latency.svg", &["state0", "torque1", "latency (us)"][..]),
+        ("latency.svg", &["shoulder", "elbow", "latency (us)"][..]),
     ] {
         let svg = std::fs::read_to_string(dir.join(file)).unwrap();
         assert!(svg.starts_with("<svg") || svg.contains("<svg"), "{file}");

@@ -27,8 +27,9 @@ fn one_message_per_topic(test: &str) -> BTreeMap<String, Value> {
             .push(v.clone());
         first.entry(message.channel.topic.clone()).or_insert(v);
     }
-    // /net/messages is filtered by channel: keep all of them under their own keys.
-    for m in &messages["/net/messages"] {
+    // /net/messages (with `--log-topics`) is filtered by channel: keep all of them under
+    // their own keys.
+    for m in messages.get("/net/messages").into_iter().flatten() {
         let key = format!(
             "/net/messages{{channel==\"{}\"}}",
             m["channel"].as_str().unwrap()
@@ -88,7 +89,7 @@ fn the_foxglove_layout_plots_fields_a_log_has() {
             plotted += 1;
         }
     }
-    assert!(plotted >= 10, "{plotted}");
+    assert!(plotted >= 8, "{plotted}");
     // The split tree names only panels that exist.
     fn leaves<'a>(node: &'a Value, out: &mut Vec<&'a str>) {
         match node {

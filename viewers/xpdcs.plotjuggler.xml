@@ -12,26 +12,26 @@
       <plot style="Lines" flip_x="false" flip_y="false" mode="TimeSeries">
        <range left="0" right="1" top="1" bottom="-1"/>
        <limitY/>
-       <curve name="/tracking_error/error[0]" color="#d62728"/>
-       <curve name="/tracking_error/error[1]" color="#1f77b4"/>
+       <curve name="/joint_states/error[0]" color="#d62728"/>
+       <curve name="/joint_states/error[1]" color="#1f77b4"/>
       </plot>
      </DockArea>
      <DockArea name="torques (N m)">
       <plot style="Lines" flip_x="false" flip_y="false" mode="TimeSeries">
        <range left="0" right="1" top="1" bottom="-1"/>
        <limitY/>
-       <curve name="/torque/commanded[0]" color="#d62728"/>
-       <curve name="/torque/applied[0]" color="#1f77b4"/>
-       <curve name="/torque/commanded[1]" color="#2ca02c"/>
-       <curve name="/torque/applied[1]" color="#9467bd"/>
+       <curve name="/joint_states/commanded_torque[0]" color="#d62728"/>
+       <curve name="/joint_states/applied_torque[0]" color="#1f77b4"/>
+       <curve name="/joint_states/commanded_torque[1]" color="#2ca02c"/>
+       <curve name="/joint_states/applied_torque[1]" color="#9467bd"/>
       </plot>
      </DockArea>
      <DockArea name="reference positions (rad)">
       <plot style="Lines" flip_x="false" flip_y="false" mode="TimeSeries">
        <range left="0" right="1" top="1" bottom="-1"/>
        <limitY/>
-       <curve name="/reference/position[0]" color="#d62728"/>
-       <curve name="/reference/position[1]" color="#1f77b4"/>
+       <curve name="/joint_states/reference_position[0]" color="#d62728"/>
+       <curve name="/joint_states/reference_position[1]" color="#1f77b4"/>
       </plot>
      </DockArea>
     </DockSplitter>

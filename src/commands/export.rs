@@ -16,7 +16,7 @@ pub struct ExportArgs {
     /// message's fields flattened (`joints.0.position`).
     #[arg(long, value_name = "DIR")]
     pub csv: PathBuf,
-    /// Only these topics (e.g. /joint_states,/tracking_error) [default: every topic].
+    /// Only these topics (e.g. /joint_states,/tf) [default: every topic].
     #[arg(long, value_delimiter = ',', value_name = "TOPICS")]
     pub topics: Option<Vec<String>>,
 }

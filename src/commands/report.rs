@@ -16,7 +16,8 @@ pub struct ReportArgs {
     #[arg(long)]
     pub json: bool,
     /// Also draw tracking-error.svg, torques.svg (commanded and applied) and latency.svg
-    /// (emulated, per channel) into this directory (created if missing).
+    /// (emulated: per joint from sample to torque, and per channel when the log has
+    /// /net/messages) into this directory (created if missing).
     #[arg(long, value_name = "DIR")]
     pub plot: Option<PathBuf>,
 }
@@ -85,7 +86,7 @@ fn plot(log: &Path, dir: &Path) -> Result<Vec<PathBuf>, CliError> {
         let message = message.map_err(|e| CliError::Input(format!("{}: {e}", log.display())))?;
         let t = message.log_time.saturating_sub(xpdcs_log::EPOCH_NS) as f64 * 1e-9;
         let topic = message.channel.topic.as_str();
-        if !matches!(topic, "/tracking_error" | "/torque" | "/net/messages") {
+        if !matches!(topic, "/joint_states" | "/net/messages") {
             continue;
         }
         let Ok(v) = xpdcs_log::decode(&message) else {
@@ -101,15 +102,19 @@ fn plot(log: &Path, dir: &Path) -> Result<Vec<PathBuf>, CliError> {
                 .collect()
         };
         match topic {
-            "/tracking_error" => {
+            "/joint_states" => {
                 for (joint, e) in numbers(&v["error"]) {
                     error.push(joint, t, e);
                 }
-            }
-            "/torque" => {
                 for which in ["commanded", "applied"] {
-                    for (joint, tau) in numbers(&v[which]) {
+                    for (joint, tau) in numbers(&v[format!("{which}_torque").as_str()]) {
                         torque.push(format!("{joint} {which}"), t, tau);
+                    }
+                }
+                // The loop's latency, sample to torque; -1 before the first command.
+                for (joint, d) in numbers(&v["apply_delay_s"]) {
+                    if d >= 0.0 {
+                        latency.push(joint, t, d * 1e6);
                     }
                 }
             }
@@ -151,12 +156,12 @@ fn plot(log: &Path, dir: &Path) -> Result<Vec<PathBuf>, CliError> {
     }
     if latency.order.is_empty() {
         eprintln!(
-            "note: {} has no /net/messages, so no latency figure",
+            "note: {} has no applied command and no /net/messages, so no latency figure",
             log.display()
         );
     } else {
         let path = figure("latency.svg");
-        let title = format!("Emulated latency per channel, output to input{run}");
+        let title = format!("Emulated latency, per joint sample to torque and per channel{run}");
         draw(xpdcs_sweep::plot::curves(
             &path,
             &title,

@@ -58,18 +58,25 @@ pub struct RunArgs {
     /// Replace the config's robot (a URDF file).
     #[arg(long)]
     pub robot: Option<PathBuf>,
-    /// Write an MCAP log of the run (joint states, reference, tracking error, torques,
-    /// schedule, /tf and the robot description) for Foxglove, Lichtblick or PlotJuggler.
+    /// Write an MCAP log of the run (/joint_states: per sample, the joints' true and measured
+    /// states, reference, tracking error, torques and the period's schedule; /tf and the
+    /// robot description; the end-of-run summary) for Foxglove, Lichtblick or PlotJuggler.
     #[arg(long, value_name = "FILE.mcap")]
     pub out: Option<PathBuf>,
-    /// Log only these of the high-rate topics (/joint_states, /reference, /tracking_error,
-    /// /torque, /sched/cycle, /tf, /net/messages, /anlct/params), e.g.
-    /// /joint_states,/tracking_error; the once-only and end-of-run topics are always written.
+    /// Log only these of the high-rate topics: /joint_states, /tf, /net/messages (every delivered
+    /// message, with its hops; not logged by default), /anlct/params, or the sets 'default'
+    /// (/joint_states,/tf,/anlct/params) and 'all', e.g. default,/net/messages. The once-only and
+    /// end-of-run topics are always written.
     #[arg(long, value_delimiter = ',', value_name = "TOPICS", requires = "out")]
     pub log_topics: Option<Vec<String>>,
     /// Log the high-rate topics' messages of every Nth cycle only (1 to 1000000) [default: 1].
     #[arg(long, value_name = "N", requires = "out")]
     pub log_every: Option<u64>,
+    /// Log /tf (a viewer draws 60 frames a second) and /anlct/params (estimates that settle
+    /// over seconds) at most at this rate of virtual time, Hz; the run's rate or more keeps
+    /// every sample. /joint_states always has every sample [default: 100].
+    #[arg(long, value_name = "HZ", requires = "out")]
+    pub log_thin_hz: Option<f64>,
     /// How the log's messages are encoded: protobuf (compact, typed; the default) or json
     /// (readable, with a jsonschema per channel).
     #[arg(long, value_enum, default_value_t = LogEncodingArg::Protobuf, requires = "out")]
@@ -289,11 +296,12 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             &[&args.topology, &config, &experiment.robot_path],
         )?;
     }
-    let log_selection = xpdcs_log::selection::Selection {
-        topics: args.log_topics.clone(),
-        every: args.log_every.unwrap_or(1),
-    };
-    log_selection.check().map_err(CliError::Input)?;
+    let log_selection = xpdcs_log::selection::Selection::new(
+        args.log_topics.as_deref(),
+        args.log_every.unwrap_or(1),
+        args.log_thin_hz.unwrap_or(xpdcs_log::selection::THIN_HZ),
+    )
+    .map_err(CliError::Input)?;
     let live = args
         .live
         .as_deref()

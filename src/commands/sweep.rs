@@ -40,7 +40,7 @@ pub struct SweepArgs {
     #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Also write each cell's MCAP log into <out>/logs (off by default: a 300 s cell's
-    /// log is about 137 MB, and logging adds about a third to a cell's run time).
+    /// log is about 29 MB, and logging adds about 7 % to a cell's run time).
     #[arg(long)]
     pub logs: bool,
 }

@@ -104,10 +104,6 @@ macro_rules! own_messages {
 
 own_messages!(
     JointStates,
-    Reference,
-    TrackingError,
-    Torque,
-    Cycle,
     AnlctParams,
     Message,
     ChannelLatency,
@@ -137,7 +133,11 @@ pub fn decode(message: &mcap::Message) -> Result<Value, String> {
                     .map_err(fail);
             }
             decode_own(name, &message.data)
-                .unwrap_or_else(|| Err(format!("schema '{name}' is not one of xpdcs's")))
+                .unwrap_or_else(|| {
+                    Err(format!(
+                        "schema '{name}' is not one of this xpdcs's (a log of an older one? viewers decode it from the file's own schemas)"
+                    ))
+                })
                 .map_err(fail)
         }
         other => Err(fail(format!(

@@ -7,7 +7,7 @@
 //!
 //! - `log_time` and `publish_time` are the virtual time of the event the message describes,
 //!   in ns from a fixed epoch (2000-01-01 UTC), so the same run gives the same file.
-//! - Chunks are flushed every simulated second: a killed run loses at most that much.
+//! - Chunks are flushed every two simulated seconds: a killed run loses at most that much.
 //! - The file is finished on a normal end, on an error, and when the run unwinds from a
 //!   panic (the queue closes and the logger finishes what it has).
 

@@ -8,12 +8,8 @@ use serde_json::{Map, Value, json};
 /// A topic: (name, fully qualified message type).
 pub type Topic = (&'static str, &'static str);
 
-/// Per sampling instant: true and measured joint states.
+/// Per sampling instant: joint states, reference, tracking error, torques and schedule.
 pub const JOINT_STATES: Topic = ("/joint_states", "xpdcs.JointStates");
-pub const REFERENCE: Topic = ("/reference", "xpdcs.Reference");
-pub const TRACKING_ERROR: Topic = ("/tracking_error", "xpdcs.TrackingError");
-pub const TORQUE: Topic = ("/torque", "xpdcs.Torque");
-pub const CYCLE: Topic = ("/sched/cycle", "xpdcs.Cycle");
 /// Each URDF link in its parent's frame, for a 3-D panel.
 pub const TF: Topic = ("/tf", FRAME_TRANSFORMS);
 /// Transforms of frames welded to their parent, once at the first sample.
@@ -201,10 +197,6 @@ mod tests {
     fn every_topic_has_a_json_schema_with_its_comments() {
         let topics = [
             JOINT_STATES,
-            REFERENCE,
-            TRACKING_ERROR,
-            TORQUE,
-            CYCLE,
             TF,
             TF_STATIC,
             PARAMS,

@@ -1,72 +1,122 @@
-//! Which messages of the high-rate topics a log keeps (`run --log-topics`, `--log-every`).
-//! The once-only and end-of-run topics are always written: a log without them could not
-//! be reported or viewed.
+//! Which messages of the high-rate topics a log keeps (`run --log-topics`, `--log-every`,
+//! `--log-thin-hz`). The once-only and end-of-run topics are always written: a log without
+//! them could not be reported or viewed.
 
 use crate::schema;
 
 /// The topics a selection may leave out or thin: one message per sample or per event.
-pub const SELECTABLE: [&str; 8] = [
+pub const SELECTABLE: [&str; 4] = [
     schema::JOINT_STATES.0,
-    schema::REFERENCE.0,
-    schema::TRACKING_ERROR.0,
-    schema::TORQUE.0,
-    schema::CYCLE.0,
     schema::TF.0,
     schema::MESSAGES.0,
     schema::PARAMS.0,
 ];
 
+/// The topics of a log without `--log-topics`: all but `/net/messages`, one message per
+/// delivery (four a cycle on the star, 40 % of a full log's messages and most of its bytes).
+/// The loop's latency per joint is in `/joint_states`, every channel's distribution in
+/// `/net/latency`.
+pub const DEFAULT: [&str; 3] = [schema::JOINT_STATES.0, schema::TF.0, schema::PARAMS.0];
+
+/// Names `--log-topics` accepts for a set of topics.
+const ALL: &str = "all";
+const DEFAULTS: &str = "default";
+
+/// Topics of logs before `/joint_states` carried the whole sample.
+const MERGED: [&str; 4] = ["/reference", "/tracking_error", "/torque", "/sched/cycle"];
+
 /// The largest `--log-every`: one sample in a million.
 pub const MAX_EVERY: u64 = 1_000_000;
 
+/// The topics logged at most at [`THIN_HZ`] (`--log-thin-hz`): `/tf`, which a viewer draws
+/// at 60 frames a second, and ANLCT's estimates, which settle over seconds. `/joint_states`
+/// keeps every sample: the report's norms are sums over all of them.
+pub const THINNED: [&str; 2] = [schema::TF.0, schema::PARAMS.0];
+
+/// The rate of [`THINNED`] by default, Hz of virtual time.
+pub const THIN_HZ: f64 = 100.0;
+
 /// What to keep of the selectable topics.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Selection {
-    /// Only these of [`SELECTABLE`] (None: all of them).
-    pub topics: Option<Vec<String>>,
+    /// The topics of [`SELECTABLE`] kept.
+    topics: Vec<&'static str>,
     /// Keep the messages of every `every`-th cycle (by the cycle they belong to).
-    pub every: u64,
+    every: u64,
+    /// [`THINNED`] at most at this rate, Hz (of virtual time).
+    thin_hz: f64,
 }
 
 impl Default for Selection {
     fn default() -> Self {
         Selection {
-            topics: None,
+            topics: DEFAULT.to_vec(),
             every: 1,
+            thin_hz: THIN_HZ,
         }
     }
 }
 
 impl Selection {
-    /// The first thing wrong with the selection, said so that the user can fix it.
-    pub fn check(&self) -> Result<(), String> {
-        if !(1..=MAX_EVERY).contains(&self.every) {
+    /// Every sample of every selectable topic.
+    pub fn everything() -> Self {
+        Selection {
+            topics: SELECTABLE.to_vec(),
+            every: 1,
+            thin_hz: f64::INFINITY,
+        }
+    }
+
+    /// The selection of `--log-topics` (None: [`DEFAULT`]; `all` and `default` name those
+    /// sets), `--log-every` and `--log-thin-hz`; the error says what to fix.
+    pub fn new(topics: Option<&[String]>, every: u64, thin_hz: f64) -> Result<Self, String> {
+        if !(1..=MAX_EVERY).contains(&every) {
             return Err(format!(
-                "--log-every {}: allowed 1 to {MAX_EVERY} (1 keeps every sample)",
-                self.every
+                "--log-every {every}: allowed 1 to {MAX_EVERY} (1 keeps every sample)"
             ));
         }
-        if let Some(bad) = self
-            .topics
-            .iter()
-            .flatten()
-            .find(|t| !SELECTABLE.contains(&t.as_str()))
-        {
+        if thin_hz.is_nan() || thin_hz <= 0.0 {
             return Err(format!(
-                "--log-topics: '{bad}' is not a topic a log may leave out; choose from {} (the once-only and end-of-run topics are always written)",
-                SELECTABLE.join(", ")
+                "--log-thin-hz {thin_hz}: allowed above 0 (a rate at or above the run's keeps every sample; default {THIN_HZ})"
             ));
         }
-        Ok(())
+        let mut kept = Vec::new();
+        for name in topics.unwrap_or(&[DEFAULTS.to_string()]) {
+            let names: &[&'static str] = match name.as_str() {
+                ALL => &SELECTABLE,
+                DEFAULTS => &DEFAULT,
+                other => match SELECTABLE.iter().find(|t| **t == other) {
+                    Some(t) => std::slice::from_ref(t),
+                    None if MERGED.contains(&other) => {
+                        return Err(format!(
+                            "--log-topics: '{other}' is no longer a topic of its own: its fields are in each /joint_states message"
+                        ));
+                    }
+                    None => {
+                        return Err(format!(
+                            "--log-topics: '{other}' is not a topic a log may leave out; choose from {}, or '{DEFAULTS}' ({}) or '{ALL}' (the once-only and end-of-run topics are always written)",
+                            SELECTABLE.join(", "),
+                            DEFAULT.join(",")
+                        ));
+                    }
+                },
+            };
+            for t in names {
+                if !kept.contains(t) {
+                    kept.push(*t);
+                }
+            }
+        }
+        Ok(Selection {
+            topics: kept,
+            every,
+            thin_hz,
+        })
     }
 
     /// Whether the log has `topic` at all.
     pub fn has(&self, topic: &str) -> bool {
-        !SELECTABLE.contains(&topic)
-            || self
-                .topics
-                .as_ref()
-                .is_none_or(|t| t.iter().any(|w| w == topic))
+        !SELECTABLE.contains(&topic) || self.topics.contains(&topic)
     }
 
     /// Whether a message of `topic` belonging to `cycle` is written.
@@ -74,17 +124,81 @@ impl Selection {
         self.has(topic) && (!SELECTABLE.contains(&topic) || cycle.is_multiple_of(self.every))
     }
 
-    /// Every sample of every topic: what `xpdcs report` needs to rebuild a summary.
-    pub fn is_complete(&self) -> bool {
-        self.every == 1 && self.topics.is_none()
+    /// Of the kept samples, [`THINNED`] keep those of every `n`-th cycle at `rate_hz`.
+    pub fn thin_every(&self, rate_hz: f64) -> u64 {
+        (rate_hz / self.thin_hz)
+            .round()
+            .clamp(1.0, MAX_EVERY as f64) as u64
     }
 
-    /// The selection as the log's metadata records it: ("all" or the topics, every).
-    pub fn describe(&self) -> (String, String) {
-        let topics = match &self.topics {
-            None => "all".to_string(),
-            Some(t) => t.join(","),
-        };
-        (topics, self.every.to_string())
+    /// The selection as the log's metadata records it: (topics, every, thin Hz).
+    pub fn describe(&self) -> (String, String, String) {
+        (
+            self.topics.join(","),
+            self.every.to_string(),
+            self.thin_hz.to_string(),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn topics(names: &[&str]) -> Result<Selection, String> {
+        let names: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+        Selection::new(Some(&names), 1, THIN_HZ)
+    }
+
+    #[test]
+    fn the_default_leaves_out_the_per_message_topic_only() {
+        let s = Selection::default();
+        assert_eq!(Selection::new(None, 1, THIN_HZ), Ok(s.clone()));
+        assert!(s.has("/joint_states") && s.has("/tf") && s.has("/anlct/params"));
+        assert!(!s.has("/net/messages"));
+        assert!(s.has("/run/end") && s.has("/robot_description"));
+        assert_eq!(s.thin_every(800.0), 8);
+        assert_eq!(s.thin_every(50.0), 1);
+    }
+
+    #[test]
+    fn names_of_sets_expand_and_repeats_collapse() {
+        let s = topics(&["default", "/net/messages", "/tf"]).unwrap();
+        assert_eq!(
+            s.describe().0,
+            "/joint_states,/tf,/anlct/params,/net/messages"
+        );
+        assert_eq!(topics(&["all"]).unwrap().topics, SELECTABLE.to_vec());
+        let only = topics(&["/tf"]).unwrap();
+        assert!(only.has("/tf") && !only.has("/joint_states"));
+    }
+
+    #[test]
+    fn a_wrong_selection_says_what_is_allowed() {
+        let e = topics(&["/joint_state"]).unwrap_err();
+        assert!(
+            e.contains("'/joint_state'") && e.contains("/joint_states, /tf"),
+            "{e}"
+        );
+        let e = topics(&["/torque"]).unwrap_err();
+        assert!(e.contains("fields are in each /joint_states"), "{e}");
+        for every in [0, MAX_EVERY + 1] {
+            let e = Selection::new(None, every, THIN_HZ).unwrap_err();
+            assert!(e.contains("allowed 1 to 1000000"), "{e}");
+        }
+        for hz in [0.0, -1.0, f64::NAN] {
+            let e = Selection::new(None, 1, hz).unwrap_err();
+            assert!(e.contains("--log-thin-hz") && e.contains("above 0"), "{e}");
+        }
+    }
+
+    #[test]
+    fn thinning_keeps_every_nth_cycle_of_the_selectable_topics() {
+        let s = Selection::new(None, 10, THIN_HZ).unwrap();
+        assert!(s.keeps("/joint_states", 20) && !s.keeps("/joint_states", 21));
+        assert!(
+            s.keeps("/run/end", 21),
+            "end-of-run records are never thinned"
+        );
     }
 }

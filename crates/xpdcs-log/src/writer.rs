@@ -16,7 +16,13 @@ use crate::live::Live;
 use crate::proto;
 use crate::records::{EstimatesRecord, MAX_HOPS, MessageRecord, NONE, TickRecord};
 use crate::schema::{self, Topic};
+use crate::selection;
 use crate::{ChannelCounts, EPOCH_NS, FrameTransform, Kinematics, LogError, LogHeader};
+
+/// Simulated seconds per chunk: what a killed run can lose. Each chunk is compressed on its
+/// own, so shorter chunks cost size: a default star log measured 105.2 kB/s at 1 s, 96.1 at
+/// 2 s and 88.6 at 4 s (EXPERIMENTS.md, "Logs: size and cost").
+const FLUSH_S: f64 = 2.0;
 
 /// How long the logger sleeps when it has caught up: the queue holds seconds of records.
 const POLL: Duration = Duration::from_micros(500);
@@ -54,10 +60,6 @@ struct Channel {
 #[derive(Default)]
 struct Scratch {
     states: proto::JointStates,
-    reference: proto::Reference,
-    error: proto::TrackingError,
-    torque: proto::Torque,
-    cycle: proto::Cycle,
     params: proto::AnlctParams,
     message: proto::Message,
     moving: FrameTransforms,
@@ -77,6 +79,8 @@ pub(crate) struct Writer {
     scratch: Scratch,
     kinematics: Option<Kinematics>,
     frames: Vec<FrameTransform>,
+    /// [`selection::THINNED`] keep the samples of every this many cycles.
+    thin_every: u64,
     flush_every: u64,
     selection: crate::selection::Selection,
     /// Virtual time of the last record, for the end-of-run records.
@@ -133,9 +137,10 @@ impl Writer {
             .create(BufWriter::new(file))
             .map_err(|e| error(path, e))?;
         let mut metadata = header.metadata;
-        let (topics, every) = header.selection.describe();
+        let (topics, every, thin_hz) = header.selection.describe();
         metadata.insert("log_topics".into(), topics);
         metadata.insert("log_every".into(), every);
+        metadata.insert("log_thin_hz".into(), thin_hz);
         metadata.insert("log_encoding".into(), header.encoding.as_str().into());
         mcap.write_metadata(&mcap::records::Metadata {
             name: "xpdcs.run".into(),
@@ -154,10 +159,6 @@ impl Writer {
         }
         let mut topics: Vec<Topic> = vec![
             schema::JOINT_STATES,
-            schema::REFERENCE,
-            schema::TRACKING_ERROR,
-            schema::TORQUE,
-            schema::CYCLE,
             schema::ROBOT_DESCRIPTION,
             schema::MESSAGES,
         ];
@@ -214,8 +215,6 @@ impl Writer {
         if let Some(l) = live.as_mut() {
             l.serve()?;
         }
-        let mut scratch = Scratch::default();
-        scratch.states.name = header.joint_names;
         let mut writer = Writer {
             path: path.to_path_buf(),
             partial,
@@ -224,10 +223,17 @@ impl Writer {
             live,
             counts: BTreeMap::new(),
             buffer: Vec::with_capacity(4096),
-            scratch,
+            scratch: Scratch {
+                states: proto::JointStates {
+                    name: header.joint_names,
+                    ..Default::default()
+                },
+                ..Default::default()
+            },
+            thin_every: header.selection.thin_every(header.rate_hz),
             kinematics: header.kinematics,
             frames: Vec::new(),
-            flush_every: header.rate_hz.round().max(1.0) as u64,
+            flush_every: (header.rate_hz * FLUSH_S).round().max(1.0) as u64,
             selection: header.selection,
             last_ns: 0,
             estimates: header.estimates,
@@ -317,13 +323,19 @@ impl Writer {
         Ok(())
     }
 
+    /// Whether the message of `topic` for `cycle` is written.
+    fn keeps(&self, topic: &str, cycle: u64) -> bool {
+        self.selection.keeps(topic, cycle)
+            && (!selection::THINNED.contains(&topic) || cycle.is_multiple_of(self.thin_every))
+    }
+
     fn tick(&mut self, r: &TickRecord) -> Result<(), LogError> {
         let mut s = std::mem::take(&mut self.scratch);
         let result = self.write_tick(r, &mut s);
         self.scratch = s;
         result?;
         if (r.cycle + 1).is_multiple_of(self.flush_every) {
-            // Closes the chunk: what a SIGKILL can lose is bounded by one simulated second.
+            // Closes the chunk: what a SIGKILL can lose is bounded by FLUSH_S.
             self.mcap.flush().map_err(|e| error(&self.path, e))?;
         }
         Ok(())
@@ -331,17 +343,7 @@ impl Writer {
 
     fn write_tick(&mut self, r: &TickRecord, s: &mut Scratch) -> Result<(), LogError> {
         let (t, timestamp) = (r.t_ns, seconds(r.t_ns));
-        let keep = |topic: &str| self.selection.keeps(topic, r.cycle);
-        let [states, reference, tracking, torque, cycle, moving] = [
-            schema::JOINT_STATES,
-            schema::REFERENCE,
-            schema::TRACKING_ERROR,
-            schema::TORQUE,
-            schema::CYCLE,
-            schema::TF,
-        ]
-        .map(|(topic, _)| keep(topic));
-        if states {
+        if self.selection.keeps(schema::JOINT_STATES.0, r.cycle) {
             let m = &mut s.states;
             m.timestamp = timestamp;
             m.cycle = r.cycle;
@@ -355,44 +357,29 @@ impl Writer {
                 &mut m.measured_velocity,
                 r.measured_velocity.iter().copied(),
             );
-            self.write(schema::JOINT_STATES.0, t, m)?;
-        }
-        if reference {
-            let m = &mut s.reference;
-            m.timestamp = timestamp;
-            refill(&mut m.position, r.reference_position.iter().copied());
-            refill(&mut m.velocity, r.reference_velocity.iter().copied());
-            self.write(schema::REFERENCE.0, t, m)?;
-        }
-        if tracking {
-            let m = &mut s.error;
-            m.timestamp = timestamp;
+            refill(
+                &mut m.reference_position,
+                r.reference_position.iter().copied(),
+            );
+            refill(
+                &mut m.reference_velocity,
+                r.reference_velocity.iter().copied(),
+            );
             let difference = r.true_position.iter().zip(&r.reference_position);
             refill(&mut m.error, difference.map(|(q, q_d)| q - q_d));
-            self.write(schema::TRACKING_ERROR.0, t, m)?;
-        }
-        if torque {
-            let m = &mut s.torque;
-            m.timestamp = timestamp;
-            refill(&mut m.commanded, r.commanded_torque.iter().copied());
-            refill(&mut m.applied, r.applied_torque.iter().copied());
+            refill(&mut m.commanded_torque, r.commanded_torque.iter().copied());
+            refill(&mut m.applied_torque, r.applied_torque.iter().copied());
             let cycle = |&c: &u64| if c == NONE { -1 } else { c as i64 };
             refill(&mut m.command_cycle, r.command_cycle.iter().map(cycle));
             let delay = |&d: &u64| if d == NONE { -1.0 } else { seconds(d) };
             refill(&mut m.apply_delay_s, r.command_delay_ns.iter().map(delay));
-            self.write(schema::TORQUE.0, t, m)?;
+            m.commands_applied = r.commands_applied;
+            m.late_commands = r.late_commands;
+            m.release_jitter_s = r.jitter_ns as f64 * 1e-9;
+            m.overrun = r.overrun;
+            self.write(schema::JOINT_STATES.0, t, m)?;
         }
-        if cycle {
-            s.cycle = proto::Cycle {
-                timestamp,
-                cycle: r.cycle,
-                commands_applied: r.commands_applied,
-                late_commands: r.late_commands,
-                release_jitter_s: r.jitter_ns as f64 * 1e-9,
-                overrun: r.overrun,
-            };
-            self.write(schema::CYCLE.0, t, &s.cycle)?;
-        }
+        let moving = self.keeps(schema::TF.0, r.cycle);
         let Some(kinematics) = self.kinematics.as_mut().filter(|_| moving || r.cycle == 0) else {
             return Ok(());
         };
@@ -476,7 +463,7 @@ impl Writer {
         if self.estimates.is_none() {
             return Err(LogError("estimates for a log without them".into()));
         }
-        if !self.selection.keeps(schema::PARAMS.0, r.cycle) {
+        if !self.keeps(schema::PARAMS.0, r.cycle) {
             return Ok(());
         }
         let mut m = std::mem::take(&mut self.scratch.params);

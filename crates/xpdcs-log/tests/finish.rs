@@ -15,7 +15,8 @@ fn header() -> LogHeader {
         estimates: Some((3, "three numbers".into())),
         channels: vec![("state0".into(), vec!["act0->ctrl".into()])],
         rate_hz: 800.0,
-        selection: Default::default(),
+        // Every topic, /net/messages too.
+        selection: xpdcs_log::selection::Selection::everything(),
         encoding: Default::default(),
         live: None,
     }
@@ -58,7 +59,6 @@ fn a_normal_end_counts_every_message_and_records_are_recycled() {
     }
     let counts = logger.finish().unwrap();
     assert_eq!(counts["/joint_states"], 10_000);
-    assert_eq!(counts["/tracking_error"], 10_000);
     assert_eq!(counts["/net/messages"], 10_000);
     assert_eq!(counts["/anlct/params"], 10_000);
     assert_eq!(cycles(&path), 10_000);
@@ -168,15 +168,15 @@ fn both_encodings_carry_the_same_values() {
     let (protobuf, json) = (&logs[0], &logs[1]);
     assert_eq!(protobuf.len(), json.len());
     assert_eq!(protobuf, json, "one shape whichever the encoding");
-    let states = &protobuf
+    let control = &protobuf
         .iter()
         .find(|(t, _)| t == "/joint_states")
         .unwrap()
         .1;
-    assert_eq!(states["name"], serde_json::json!(["shoulder", "elbow"]));
-    let torque = &protobuf.iter().find(|(t, _)| t == "/torque").unwrap().1;
-    assert_eq!(torque["command_cycle"], serde_json::json!([0, -1]));
-    assert_eq!(torque["apply_delay_s"], serde_json::json!([3.83e-5, -1.0]));
+    assert_eq!(control["error"], serde_json::json!([-1e-3, -1e-7]));
+    assert_eq!(control["command_cycle"], serde_json::json!([0, -1]));
+    assert_eq!(control["apply_delay_s"], serde_json::json!([3.83e-5, -1.0]));
+    assert_eq!(control["release_jitter_s"], 12.0 * 1e-9);
     let safety = &protobuf.iter().find(|(t, _)| t == "/safety").unwrap().1;
     assert_eq!(safety["timestamp"], 0.05);
     assert_eq!(safety["action"], "brake");

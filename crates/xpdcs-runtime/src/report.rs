@@ -1,5 +1,5 @@
-//! A run's summary rebuilt from its MCAP log alone (`xpdcs report`): tracking norms from
-//! the logged errors, late commands and overruns from the schedule, latency and the rest
+//! A run's summary rebuilt from its MCAP log alone (`xpdcs report`): tracking norms,
+//! late commands and overruns from each sample's `/joint_states`, latency and the rest
 //! from the end-of-run records. The file's structure is checked first
 //! ([`xpdcs_log::check`]), so the MCAP reader only sees well-formed files; a reader panic
 //! on one it still cannot read is contained as that file's error.
@@ -54,11 +54,10 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
     let every = meta.get("log_every").map_or("1", String::as_str);
     let topics = meta.get("log_topics").map_or("all", String::as_str);
     let has = |t: &str| topics == "all" || topics.split(',').any(|w| w == t);
-    if every != "1" || !has(schema::TRACKING_ERROR.0) || !has(schema::CYCLE.0) {
+    if every != "1" || !has(schema::JOINT_STATES.0) {
         return Err(format!(
-            "written with --log-topics {topics} --log-every {every}: report rebuilds the summary from every sample of {} and {}, which this log thins; `xpdcs export` reads what it holds, and `run --json` printed its summary",
-            schema::TRACKING_ERROR.0,
-            schema::CYCLE.0
+            "written with --log-topics {topics} --log-every {every}: report rebuilds the summary from every sample of {}, which this log thins; `xpdcs export` reads what it holds, and `run --json` printed its summary",
+            schema::JOINT_STATES.0
         ));
     }
     let names: Vec<String> = get("joints")?.split(',').map(str::to_string).collect();
@@ -82,8 +81,7 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
         let topic = message.channel.topic.as_str();
         *counts.entry(topic.to_string()).or_insert(0) += 1;
         let wanted = [
-            schema::TRACKING_ERROR.0,
-            schema::CYCLE.0,
+            schema::JOINT_STATES.0,
             schema::LATENCY.0,
             schema::LINKS.0,
             schema::NODES.0,
@@ -98,14 +96,15 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
                 .ok_or_else(|| format!("{topic}: field '{k}' missing"))
         };
         match topic {
-            t if t == schema::TRACKING_ERROR.0 => {
+            t if t == schema::JOINT_STATES.0 => {
                 let values = v["error"].as_array().filter(|e| e.len() == names.len());
-                let values = values.ok_or_else(|| match v.get(names[0].as_str()) {
-                    // Logs before the protobuf encoding keyed the errors by joint name.
-                    Some(_) => format!(
-                        "{topic}: errors keyed by joint name, the layout of logs written before xpdcs logged protobuf; rerun the experiment to report it"
+                let values = values.ok_or_else(|| match v["error"].as_array() {
+                    // Logs before /joint_states carried the whole sample had a topic per
+                    // quantity, the errors on /tracking_error.
+                    Some(e) if !e.is_empty() => format!("{topic}: one error per joint expected"),
+                    _ => format!(
+                        "{topic} has no tracking errors: the layout of an older xpdcs's logs (a topic per quantity); viewers still read it from its own schemas; rerun the experiment to report it"
                     ),
-                    None => format!("{topic}: one error per joint expected"),
                 })?;
                 for (e, value) in error.iter_mut().zip(values) {
                     *e = value
@@ -114,8 +113,6 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
                 }
                 norms.add(&error, 1.0 / rate_hz);
                 cycles += 1;
-            }
-            t if t == schema::CYCLE.0 => {
                 late += number(&v, "late_commands")? as u64;
                 applied += number(&v, "commands_applied")? as u64;
                 overruns += u64::from(v["overrun"].as_bool() == Some(true));
@@ -128,7 +125,7 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
         }
     }
     if cycles == 0 {
-        return Err("no /tracking_error messages: is this an xpdcs run log?".to_string());
+        return Err("no /joint_states messages: is this an xpdcs run log?".to_string());
     }
     // A killed run's log, recovered, has its cycles but not the end-of-run records: its
     // summary is partial, what only the end knows left empty.

@@ -595,6 +595,8 @@ fn a_nine_joint_arm_runs_and_logs_every_estimate() {
         &experiment,
         RunOptions {
             log: Some(log.clone()),
+            // Every estimate (by default they are thinned to 100 Hz).
+            log_selection: xpdcs_log::selection::Selection::everything(),
             ..options(IsolationMode::Inline, 0.05)
         },
     );

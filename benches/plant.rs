@@ -1,5 +1,6 @@
-//! Plant cost per 800 Hz control period (all its substeps), rapier and the RK4 oracle, for
-//! the 2-DoF SCARA and the 6-DoF PUMA 560. `cargo bench --bench plant`.
+//! Plant cost per 800 Hz control period (all its substeps): rapier extrapolated (the
+//! default), rapier's own step and the RK4 oracle, at several substep counts, for the 2-DoF
+//! SCARA and the 6-DoF PUMA 560. `cargo bench --bench plant`.
 
 use std::path::Path;
 
@@ -16,12 +17,22 @@ fn plant(c: &mut Criterion) {
             Robot::from_urdf_file(Path::new(env!("CARGO_MANIFEST_DIR")).join(file)).unwrap();
         let n = robot.dof();
         let mut group = c.benchmark_group(label);
-        for (name, model) in [
-            ("rapier_period", ArmModel::Rapier),
-            ("analytic_period", ArmModel::Analytic),
+        // The rows of EXPERIMENTS.md's accuracy-versus-cost table.
+        for (name, model, substeps) in [
+            ("rapier_1", ArmModel::Rapier, 1),
+            ("rapier_2", ArmModel::Rapier, 2),
+            ("rapier_4", ArmModel::Rapier, 4),
+            ("rapier_euler_4", ArmModel::RapierEuler, 4),
+            ("rapier_euler_8", ArmModel::RapierEuler, 8),
+            ("rapier_euler_16", ArmModel::RapierEuler, 16),
+            ("rapier_euler_32", ArmModel::RapierEuler, 32),
+            ("rapier_euler_64", ArmModel::RapierEuler, 64),
+            ("analytic_4", ArmModel::Analytic, 4),
+            ("analytic_64", ArmModel::Analytic, 64),
         ] {
             let settings = PlantSettings {
                 model,
+                substeps,
                 gravity: false,
                 ..PlantSettings::ideal(n)
             };

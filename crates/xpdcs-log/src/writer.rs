@@ -20,8 +20,8 @@ use crate::selection;
 use crate::{ChannelCounts, EPOCH_NS, FrameTransform, Kinematics, LogError, LogHeader};
 
 /// Simulated seconds per chunk: what a killed run can lose. Each chunk is compressed on its
-/// own, so shorter chunks cost size: a default star log measured 105.2 kB/s at 1 s, 96.1 at
-/// 2 s and 88.6 at 4 s (EXPERIMENTS.md, "Logs: size and cost").
+/// own, so shorter chunks cost size: a default star log measured 105.2 kB/s at 1 s, 96.2 at
+/// 2 s and 89.1 at 4 s (EXPERIMENTS.md, "Logs: size and cost").
 const FLUSH_S: f64 = 2.0;
 
 /// How long the logger sleeps when it has caught up: the queue holds seconds of records.

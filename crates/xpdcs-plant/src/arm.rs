@@ -1,5 +1,12 @@
 //! The rigid arm, integrated either by rapier (a reduced-coordinate multibody) or by RK4 on
 //! the dynamics crate (the accuracy oracle). Both take joint torques held over one step.
+//!
+//! rapier's step is semi-implicit Euler: first order, and its velocity is the leapfrog's,
+//! half a step behind the positions, which a controller reads as a delay. By default each
+//! step is therefore extrapolated (local Richardson extrapolation): one rapier step of h
+//! and two of h/2 from the same state, combined as 2 x(h/2) - x(h). Every evaluation of
+//! the dynamics is still rapier's; the combination cancels the first-order error
+//! (EXPERIMENTS.md, "Plant accuracy and cost").
 
 use rapier3d_f64::math::{Matrix, Pose, Rotation, Vector};
 use rapier3d_f64::prelude::{
@@ -12,7 +19,11 @@ use xpdcs_dynamics::{Gravity, JointKind, Robot, Workspace};
 /// Which integrator moves the arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ArmModel {
+    /// rapier's multibody, each step extrapolated from three of rapier's (second order).
     Rapier,
+    /// rapier's multibody, rapier's own step (semi-implicit Euler, first order).
+    RapierEuler,
+    /// RK4 on the dynamics crate: the oracle.
     Analytic,
 }
 
@@ -61,6 +72,11 @@ pub struct RapierArm {
     links: Vec<MultibodyLinkId>,
     kinds: Vec<JointKind>,
     axes: Vec<Vector>,
+    /// Extrapolate each step from three of rapier's (see the module's comment).
+    extrapolate: bool,
+    /// The state before a step and after its full rapier step, (q, qd) each.
+    start: (Vec<f64>, Vec<f64>),
+    full: (Vec<f64>, Vec<f64>),
 }
 
 impl std::fmt::Debug for RapierArm {
@@ -85,7 +101,7 @@ fn link_ids(world: &PhysicsWorld, bodies: &[RigidBodyHandle]) -> Vec<MultibodyLi
 }
 
 impl RapierArm {
-    pub fn new(robot: &Robot, gravity: bool, substep: f64) -> Self {
+    pub fn new(robot: &Robot, gravity: bool, substep: f64, extrapolate: bool) -> Self {
         let mut world = PhysicsWorld::new();
         world.gravity = if gravity {
             vector(&robot.gravity)
@@ -128,6 +144,9 @@ impl RapierArm {
         let mut arm = RapierArm {
             links: Vec::new(),
             kinds: robot.joints.iter().map(|j| j.kind).collect(),
+            extrapolate,
+            start: (vec![0.0; robot.dof()], vec![0.0; robot.dof()]),
+            full: (vec![0.0; robot.dof()], vec![0.0; robot.dof()]),
             axes: robot.joints.iter().map(|j| vector(&j.axis)).collect(),
             world,
             base,
@@ -179,7 +198,36 @@ impl RapierArm {
         }
     }
 
+    /// Advance `h` with the joint torques `tau` held.
     pub fn step(&mut self, tau: &[f64], h: f64) {
+        if !self.extrapolate {
+            self.rapier_step(tau, h);
+            return;
+        }
+        let (mut start, mut full) = (
+            std::mem::take(&mut self.start),
+            std::mem::take(&mut self.full),
+        );
+        self.state(&mut start.0, &mut start.1);
+        self.rapier_step(tau, h);
+        self.state(&mut full.0, &mut full.1);
+        self.set_state(&start.0, &start.1);
+        self.rapier_step(tau, 0.5 * h);
+        self.rapier_step(tau, 0.5 * h);
+        // start := 2 x(h/2) - x(h), reusing its buffers.
+        self.state(&mut start.0, &mut start.1);
+        for (x, f) in start.0.iter_mut().zip(&full.0) {
+            *x = 2.0 * *x - f;
+        }
+        for (v, f) in start.1.iter_mut().zip(&full.1) {
+            *v = 2.0 * *v - f;
+        }
+        self.set_state(&start.0, &start.1);
+        (self.start, self.full) = (start, full);
+    }
+
+    /// One step of rapier's pipeline.
+    fn rapier_step(&mut self, tau: &[f64], h: f64) {
         self.world.integration_parameters.dt = h;
         for b in &self.bodies {
             let body = &mut self.world.bodies[*b];
@@ -372,7 +420,12 @@ pub enum Arm {
 impl Arm {
     pub fn new(model: ArmModel, robot: &Robot, gravity: bool, substep: f64) -> Self {
         match model {
-            ArmModel::Rapier => Arm::Rapier(Box::new(RapierArm::new(robot, gravity, substep))),
+            ArmModel::Rapier | ArmModel::RapierEuler => Arm::Rapier(Box::new(RapierArm::new(
+                robot,
+                gravity,
+                substep,
+                model == ArmModel::Rapier,
+            ))),
             ArmModel::Analytic => Arm::Analytic(Box::new(AnalyticArm::new(robot, gravity))),
         }
     }

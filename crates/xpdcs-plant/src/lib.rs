@@ -33,9 +33,11 @@ use xpdcs_dynamics::nalgebra::Vector3;
 use xpdcs_time::{Clock, Ns, ns, seconds};
 
 /// Substeps per control period unless configured: the longest integration step is
-/// `period / substeps`. At 800 Hz, 4 keep rapier's tracking error within 2e-4 rad of the RK4
-/// oracle's under NLCT, and resolve the stiffest shipped gear (the Fanuc preset) with margin.
-pub const DEFAULT_SUBSTEPS: usize = 4;
+/// `period / substeps`. At 800 Hz one extrapolated rapier step per period keeps every
+/// settled error of figures 4 and 5 within 0.02 % of the RK4 oracle's at 64 (EXPERIMENTS.md,
+/// "Plant accuracy and cost"). A stiff gear needs more: the Fanuc preset asks for 3, and a
+/// plant refuses a step its drives cannot resolve.
+pub const DEFAULT_SUBSTEPS: usize = 1;
 
 /// A mass picked up by the tool during the run (the paper's gripper that "instantly
 /// compromises" NLCT's model).

@@ -14,7 +14,7 @@ static GLOBAL: CountingAllocator = CountingAllocator;
 #[test]
 fn plant_periods_do_not_allocate() {
     let scara = common::robot("gmf_a500.urdf");
-    for model in [ArmModel::Analytic, ArmModel::Rapier] {
+    for model in [ArmModel::Analytic, ArmModel::Rapier, ArmModel::RapierEuler] {
         let s = PlantSettings {
             model,
             drives: vec![DriveParams::NSK_DIRECT, DriveParams::FANUC_47],
@@ -46,10 +46,11 @@ fn plant_periods_do_not_allocate() {
         }
         let allocated = allocations() - before;
         let substeps = (plant.steps() - steps_before) as usize;
-        let rapier_bookkeeping = if model == ArmModel::Rapier {
-            4 * (scara.dof() + 2) * substeps
-        } else {
-            0
+        // rapier's pipeline allocates per step; an extrapolated substep takes three.
+        let rapier_bookkeeping = match model {
+            ArmModel::Rapier => 3 * 4 * (scara.dof() + 2) * substeps,
+            ArmModel::RapierEuler => 4 * (scara.dof() + 2) * substeps,
+            ArmModel::Analytic => 0,
         };
         assert!(
             allocated <= rapier_bookkeeping,

@@ -41,6 +41,40 @@ fn rapier_and_analytic_plants_agree_within_1_percent_under_pd() {
     }
 }
 
+/// NLCT's settled error, the quantity most sensitive to the integrator: extrapolated rapier
+/// steps converge at second order to the RK4 oracle, rapier's own at first order.
+#[test]
+fn extrapolated_rapier_converges_at_second_order_to_the_oracle() {
+    let scara = robot("gmf_a500.urdf");
+    let settled = |model, substeps| {
+        let run = fig4(
+            &settings(model, substeps),
+            &mut Controller::nlct(scara.clone(), scara_gains()),
+            3.0,
+        );
+        [run.norms.rms(0), run.norms.rms(1)]
+    };
+    let oracle = settled(ArmModel::Analytic, 16);
+    let gap = |model, substeps| -> f64 {
+        let got: [f64; 2] = settled(model, substeps);
+        (0..2)
+            .map(|j| ((got[j] - oracle[j]) / oracle[j]).abs())
+            .fold(0.0, f64::max)
+    };
+    let (one, two) = (gap(ArmModel::Rapier, 1), gap(ArmModel::Rapier, 2));
+    assert!(one < 1e-5, "extrapolated, 1 substep: {one:.2e}");
+    assert!(
+        (3.0..5.0).contains(&(one / two)),
+        "order: {one:.2e} / {two:.2e}"
+    );
+    let (one, two) = (gap(ArmModel::RapierEuler, 1), gap(ArmModel::RapierEuler, 2));
+    assert!(one > 0.05, "rapier's own step, 1 substep: {one:.2e}");
+    assert!(
+        (1.5..2.5).contains(&(one / two)),
+        "order: {one:.2e} / {two:.2e}"
+    );
+}
+
 #[test]
 fn nlct_on_rapier_tracks_figure_4_within_2e_4() {
     let scara = robot("gmf_a500.urdf");
@@ -211,8 +245,10 @@ fn backlash_in_the_elbow_gear_worsens_its_tracking() {
             backlash,
             ..transparent
         };
+        // The stiff gear needs shorter steps than one a period.
         let s = PlantSettings {
             drives: vec![DriveParams::IDEAL, drive],
+            substeps: 4,
             ..PlantSettings::ideal(2)
         };
         let mut plant = Plant::new(&scara, &s, RATE_HZ).unwrap();
@@ -333,6 +369,7 @@ fn commands_take_effect_exactly_at_their_instant() {
             &scara,
             &PlantSettings {
                 model: ArmModel::Analytic,
+                substeps: 4,
                 ..PlantSettings::ideal(2)
             },
             RATE_HZ,

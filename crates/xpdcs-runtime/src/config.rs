@@ -31,8 +31,13 @@ use xpdcs_toml::{Bound, ConfigError, Source, Spanned, span_of};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum ModelName {
+    /// rapier, each step extrapolated from three of its own (second order).
     #[default]
     Rapier,
+    /// rapier's own step (semi-implicit Euler, first order).
+    #[serde(rename = "rapier-euler")]
+    RapierEuler,
+    /// RK4 on the dynamics crate: the oracle.
     Analytic,
 }
 
@@ -281,6 +286,7 @@ impl PlantConfig {
         let mut settings = PlantSettings::ideal(n);
         settings.model = match self.model {
             ModelName::Rapier => ArmModel::Rapier,
+            ModelName::RapierEuler => ArmModel::RapierEuler,
             ModelName::Analytic => ArmModel::Analytic,
         };
         if let Some(s) = &self.substeps {

@@ -2,7 +2,8 @@
 //! in each isolation mode, its overruns and release jitter, beside this machine's floor
 //! measured in the same run: four threads (a plant and, in a ring, two actuators and a
 //! controller) handing a token round through futexes (`thread::park`) once a period, the
-//! plant sleeping to 200 us before each deadline and spinning the rest.
+//! plant sleeping to 200 us before each deadline and spinning the rest; once as ordinary
+//! threads and once under `SCHED_FIFO`, which realtime runs ask for.
 //!
 //! `cargo bench --bench realtime` (60 s per mode by default; `XPDCS_REALTIME_S=20` for a
 //! quicker look). Needs the release binary (`cargo build --release`); `XPDCS_BIN=a:b`
@@ -13,6 +14,11 @@ use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
+
+use iceoryx2_bb_posix::process::{Process, ProcessId};
+use iceoryx2_bb_posix::scheduler::Scheduler;
+// iceoryx2's logger, which iceoryx2-bb-posix reports through, comes with the runtime.
+use xpdcs_runtime as _;
 
 const PERIOD: Duration = Duration::from_micros(1250);
 const SPIN: Duration = Duration::from_micros(200);
@@ -112,6 +118,16 @@ fn main() {
     };
     let (o, p50, p99) = floor(cycles);
     row("floor (4 threads, futexes)", o, p50, p99);
+    // The same under SCHED_FIFO: the ring's threads inherit it from this one.
+    let this_thread = || Process::from_pid(ProcessId::new(0));
+    match this_thread().set_scheduler(Scheduler::Fifo) {
+        Ok(former) => {
+            let (o, p50, p99) = floor(cycles);
+            row("floor, SCHED_FIFO", o, p50, p99);
+            let _ = this_thread().set_scheduler(former);
+        }
+        Err(e) => println!("floor, SCHED_FIFO: not permitted ({e:?})"),
+    }
     for exe in &builds {
         if !exe.exists() {
             println!("(no {}: cargo build --release, then again)", exe.display());
@@ -148,6 +164,14 @@ fn modes(exe: &Path, seconds: f64, row: &dyn Fn(&str, u64, f64, f64)) {
             continue;
         };
         let number = |k: &str| s[k].as_f64().unwrap_or(f64::NAN);
+        if mode == "inline" {
+            println!(
+                "  ({})",
+                s["scheduling"]
+                    .as_str()
+                    .unwrap_or("scheduling not reported")
+            );
+        }
         row(
             &format!("  {mode}"),
             s["overruns"].as_u64().unwrap_or(0),

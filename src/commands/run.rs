@@ -52,7 +52,8 @@ pub struct RunArgs {
     /// How actors map onto the host.
     #[arg(long, value_enum, default_value_t = IsolationArg::Inline)]
     pub isolation: IsolationArg,
-    /// Release cycles as fast as possible, or at the topology's rate in wall time.
+    /// Release cycles as fast as possible, or at the topology's rate in wall time (realtime:
+    /// the run asks for SCHED_FIFO and locked memory, and its summary says what it got).
     #[arg(long, value_enum, default_value_t = PacingArg::Fast)]
     pub pacing: PacingArg,
     /// Replace the config's robot (a URDF file).

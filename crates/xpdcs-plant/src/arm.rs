@@ -27,6 +27,17 @@ pub enum ArmModel {
     Analytic,
 }
 
+impl ArmModel {
+    /// The name `[plant] model` gives it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ArmModel::Rapier => "rapier",
+            ArmModel::RapierEuler => "rapier-euler",
+            ArmModel::Analytic => "analytic",
+        }
+    }
+}
+
 fn vector(v: &Vector3<f64>) -> Vector {
     Vector::new(v.x, v.y, v.z)
 }

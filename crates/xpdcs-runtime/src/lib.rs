@@ -25,6 +25,7 @@ mod options;
 mod packet;
 mod plan;
 mod plant;
+mod priority;
 pub mod report;
 mod roles;
 mod run;

@@ -18,6 +18,7 @@ pub fn create(
     plan: &Plan,
     experiment: &Experiment,
     options: &RunOptions,
+    scheduling: Option<&str>,
 ) -> Result<Logger, RunError> {
     let robot = &experiment.robot;
     let topology = &plan.topology.topology;
@@ -37,11 +38,15 @@ pub fn create(
         ("exchange", topology.protocol.exchange.as_str().to_string()),
         ("channel", topology.protocol.channel.as_str().to_string()),
         ("cycles", plan.cycles.to_string()),
+        ("plant_model", experiment.plant.model.as_str().to_string()),
         ("plant_substeps", experiment.plant.substeps.to_string()),
         ("seed", "none: runs are deterministic".to_string()),
         ("joints", robot.joint_names().collect::<Vec<_>>().join(",")),
     ] {
         metadata.insert(k.to_string(), v);
+    }
+    if let Some(s) = scheduling {
+        metadata.insert("scheduling".to_string(), s.to_string());
     }
     let attachments = vec![
         (

@@ -205,6 +205,7 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
         jitter_p50_s: jitter_at(0.5),
         jitter_p99_s: jitter_at(0.99),
         jitter_max_s: realtime.then(|| jitter.last().copied().unwrap_or(0) as f64 * 1e-9),
+        scheduling: meta.get("scheduling").cloned(),
         slack_s: end.slack_s,
         predicted_fits: end.predicted_fits,
         deadlock: end.deadlock,

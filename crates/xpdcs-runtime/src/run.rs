@@ -114,8 +114,14 @@ pub fn run_planned(
     if let Some(runs) = isolation.root.parent() {
         crate::lifeline::remove_leftovers(runs);
     }
+    // Before the logger and the actors start: they inherit the scheduling.
+    let scheduling = (options.pacing == crate::options::Pacing::Realtime)
+        .then(crate::priority::RealtimeScheduling::acquire);
+    let described = scheduling.as_ref().map(|s| s.description.as_str());
     let logger = match &options.log {
-        Some(path) => Some(crate::log::create(path, &plan, experiment, &options)?),
+        Some(path) => Some(crate::log::create(
+            path, &plan, experiment, &options, described,
+        )?),
         None => None,
     };
     let started = Instant::now();
@@ -146,6 +152,7 @@ pub fn run_planned(
         finals: &finished.ending.finals,
         deadlock: finished.ending.deadlock,
         wall_s: started.elapsed().as_secs_f64(),
+        scheduling: described,
     });
     // A result that is not finite is a failure, for every caller (run, sweep, benches).
     if let Some(field) = summary.non_finite() {

@@ -218,6 +218,10 @@ pub struct Summary {
     pub jitter_p50_s: Option<f64>,
     pub jitter_p99_s: Option<f64>,
     pub jitter_max_s: Option<f64>,
+    /// Realtime pacing: the scheduling the run got ("SCHED_FIFO, memory locked", or what
+    /// the OS refused).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scheduling: Option<String>,
     /// The static model's slack of a cycle's last command to its period, s (null if its
     /// cycle deadlocks), and whether its whole cycle fits in the period (then the emulation
     /// repeats it exactly).
@@ -259,6 +263,8 @@ pub(crate) struct Parts<'a> {
     pub finals: &'a [(Lp, Final)],
     pub deadlock: Option<Deadlock>,
     pub wall_s: f64,
+    /// Realtime pacing: the scheduling the run got.
+    pub scheduling: Option<&'a str>,
 }
 
 impl Summary {
@@ -514,6 +520,7 @@ impl Summary {
             jitter_p50_s: jitter_at(0.5),
             jitter_p99_s: jitter_at(0.99),
             jitter_max_s: jitter.last().map(|j| s(*j)),
+            scheduling: p.scheduling.map(str::to_string),
             slack_s: Some(plan.predicted.slack()).filter(|s| s.is_finite()),
             predicted_fits: plan.predicted.fits(),
             deadlock: p.deadlock,
@@ -719,11 +726,12 @@ impl Summary {
         {
             let _ = writeln!(
                 s,
-                "release jitter: p50 {:.1} us, p99 {:.1} us, max {:.1} us; {} overruns",
+                "release jitter: p50 {:.1} us, p99 {:.1} us, max {:.1} us; {} overruns ({})",
                 p50 * 1e6,
                 p99 * 1e6,
                 max * 1e6,
-                self.overruns
+                self.overruns,
+                self.scheduling.as_deref().unwrap_or("scheduling unknown")
             );
         }
         let _ = writeln!(

@@ -35,8 +35,8 @@ use xpdcs_time::{Clock, Ns, ns, seconds};
 /// Substeps per control period unless configured: the longest integration step is
 /// `period / substeps`. At 800 Hz one extrapolated rapier step per period keeps every
 /// settled error of figures 4 and 5 within 0.02 % of the RK4 oracle's at 64 (EXPERIMENTS.md,
-/// "Plant accuracy and cost"). A stiff gear needs more: the Fanuc preset asks for 3, and a
-/// plant refuses a step its drives cannot resolve.
+/// "Plant accuracy and cost"). A stiffer gear may need more: a plant refuses a step its
+/// drives cannot resolve, and says how many substeps would do.
 pub const DEFAULT_SUBSTEPS: usize = 1;
 
 /// A mass picked up by the tool during the run (the paper's gripper that "instantly

@@ -119,9 +119,12 @@ impl Selection {
         !SELECTABLE.contains(&topic) || self.topics.contains(&topic)
     }
 
-    /// Whether a message of `topic` belonging to `cycle` is written.
-    pub fn keeps(&self, topic: &str, cycle: u64) -> bool {
-        self.has(topic) && (!SELECTABLE.contains(&topic) || cycle.is_multiple_of(self.every))
+    /// Whether a message of `topic` belonging to `cycle` of a run at `rate_hz` is written:
+    /// every rule of the selection in one place.
+    pub fn keeps(&self, topic: &str, cycle: u64, rate_hz: f64) -> bool {
+        self.has(topic)
+            && (!SELECTABLE.contains(&topic) || cycle.is_multiple_of(self.every))
+            && (!THINNED.contains(&topic) || cycle.is_multiple_of(self.thin_every(rate_hz)))
     }
 
     /// Of the kept samples, [`THINNED`] keep those of every `n`-th cycle at `rate_hz`.
@@ -195,9 +198,9 @@ mod tests {
     #[test]
     fn thinning_keeps_every_nth_cycle_of_the_selectable_topics() {
         let s = Selection::new(None, 10, THIN_HZ).unwrap();
-        assert!(s.keeps("/joint_states", 20) && !s.keeps("/joint_states", 21));
+        assert!(s.keeps("/joint_states", 20, 800.0) && !s.keeps("/joint_states", 21, 800.0));
         assert!(
-            s.keeps("/run/end", 21),
+            s.keeps("/run/end", 21, 800.0),
             "end-of-run records are never thinned"
         );
     }

@@ -16,7 +16,6 @@ use crate::live::Live;
 use crate::proto;
 use crate::records::{EstimatesRecord, MAX_HOPS, MessageRecord, NONE, TickRecord};
 use crate::schema::{self, Topic};
-use crate::selection;
 use crate::{ChannelCounts, EPOCH_NS, FrameTransform, Kinematics, LogError, LogHeader};
 
 /// Simulated seconds per chunk: what a killed run can lose. Each chunk is compressed on its
@@ -79,8 +78,8 @@ pub(crate) struct Writer {
     scratch: Scratch,
     kinematics: Option<Kinematics>,
     frames: Vec<FrameTransform>,
-    /// [`selection::THINNED`] keep the samples of every this many cycles.
-    thin_every: u64,
+    /// The run's sampling rate, for the selection's thinning.
+    rate_hz: f64,
     flush_every: u64,
     selection: crate::selection::Selection,
     /// Virtual time of the last record, for the end-of-run records.
@@ -230,7 +229,7 @@ impl Writer {
                 },
                 ..Default::default()
             },
-            thin_every: header.selection.thin_every(header.rate_hz),
+            rate_hz: header.rate_hz,
             kinematics: header.kinematics,
             frames: Vec::new(),
             flush_every: (header.rate_hz * FLUSH_S).round().max(1.0) as u64,
@@ -325,8 +324,7 @@ impl Writer {
 
     /// Whether the message of `topic` for `cycle` is written.
     fn keeps(&self, topic: &str, cycle: u64) -> bool {
-        self.selection.keeps(topic, cycle)
-            && (!selection::THINNED.contains(&topic) || cycle.is_multiple_of(self.thin_every))
+        self.selection.keeps(topic, cycle, self.rate_hz)
     }
 
     fn tick(&mut self, r: &TickRecord) -> Result<(), LogError> {
@@ -343,7 +341,7 @@ impl Writer {
 
     fn write_tick(&mut self, r: &TickRecord, s: &mut Scratch) -> Result<(), LogError> {
         let (t, timestamp) = (r.t_ns, seconds(r.t_ns));
-        if self.selection.keeps(schema::JOINT_STATES.0, r.cycle) {
+        if self.keeps(schema::JOINT_STATES.0, r.cycle) {
             let m = &mut s.states;
             m.timestamp = timestamp;
             m.cycle = r.cycle;
@@ -421,7 +419,7 @@ impl Writer {
     }
 
     fn message(&mut self, r: &MessageRecord) -> Result<(), LogError> {
-        if !self.selection.keeps(schema::MESSAGES.0, r.cycle) {
+        if !self.keeps(schema::MESSAGES.0, r.cycle) {
             return Ok(());
         }
         let (label, links) = self.logical.get(r.channel as usize).ok_or_else(|| {

@@ -110,10 +110,10 @@ impl Robot {
         }
         // Back to the base: what each joint's subtree resists, passed on to its parent.
         for i in (0..n).rev() {
-            let s = &self.joints[i].subspace;
-            let u_force = ws.articulated[i].mul_motion(s);
-            let d = s.dot(&u_force);
-            let u = tau[i] - s.dot(&ws.forces[i]);
+            let joint = &self.joints[i];
+            let u_force = ws.articulated[i].mul_motion(&joint.subspace);
+            let d = joint.project(&u_force);
+            let u = tau[i] - joint.project(&ws.forces[i]);
             ws.aba_u[i] = u_force;
             ws.aba_d[i] = d;
             ws.aba_tau[i] = u;

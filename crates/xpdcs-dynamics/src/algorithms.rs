@@ -31,7 +31,6 @@ pub struct Workspace {
     pub(crate) velocities: Vec<Motion>,
     pub(crate) accelerations: Vec<Motion>,
     pub(crate) forces: Vec<Force>,
-    composite: Vec<Inertia>,
     /// Regressor columns of one body as they travel up the chain.
     unit_forces: [Force; PARAMETERS_PER_BODY],
     /// World pose of every moving body frame.
@@ -56,7 +55,6 @@ impl Robot {
             velocities: vec![Motion::ZERO; n],
             accelerations: vec![Motion::ZERO; n],
             forces: vec![Force::ZERO; n],
-            composite: vec![Inertia::ZERO; n],
             unit_forces: [Force::ZERO; PARAMETERS_PER_BODY],
             body_poses: vec![Isometry3::identity(); n],
             link_poses: vec![Isometry3::identity(); self.links.len()],
@@ -99,8 +97,10 @@ impl Robot {
             let p0 = &joint.origin.translation.vector;
             ws.transforms[i] = match joint.kind {
                 JointKind::Revolute | JointKind::Continuous => {
-                    let motion = joint.axis_kind.rotation(&joint.axis, q[i]);
-                    let rotation = joint.origin_rotation.map_or(motion, |r0| r0 * motion);
+                    let rotation = match &joint.origin_rotation {
+                        Some(r0) => joint.axis_kind.rotate(r0, &joint.axis, q[i]),
+                        None => joint.axis_kind.rotation(&joint.axis, q[i]),
+                    };
                     Transform::from_pose(&rotation, p0)
                 }
                 JointKind::Prismatic => {
@@ -187,7 +187,7 @@ impl Robot {
                 .body_force(&ws.velocities[i], &ws.accelerations[i]);
         }
         for i in (0..self.dof()).rev() {
-            tau[i] = self.joints[i].subspace.dot(&ws.forces[i]);
+            tau[i] = self.joints[i].project(&ws.forces[i]);
             if i > 0 {
                 let to_parent = ws.transforms[i].apply_transpose_force(&ws.forces[i]);
                 ws.forces[i - 1] = ws.forces[i - 1].add(&to_parent);
@@ -201,19 +201,23 @@ impl Robot {
         let n = self.dof();
         assert_eq!(m.shape(), (n, n), "mass matrix must be {n}x{n}");
         self.update_transforms(ws, q);
-        for (composite, joint) in ws.composite.iter_mut().zip(&self.joints) {
-            *composite = joint.inertia;
-        }
-        for i in (1..n).rev() {
-            let moved = ws.transforms[i].apply_transpose_inertia(&ws.composite[i]);
-            ws.composite[i - 1] = ws.composite[i - 1].add(&moved);
-        }
-        for i in 0..n {
-            let mut f = ws.composite[i].mul_motion(&self.joints[i].subspace);
-            m[(i, i)] = self.joints[i].subspace.dot(&f);
+        // One backward pass, as Pinocchio's: body i's composite inertia is complete once the
+        // bodies beyond it are folded in, so its column of M is taken right away, while the
+        // composite is still in registers.
+        let mut composite = Inertia::ZERO;
+        for i in (0..n).rev() {
+            composite = if i + 1 < n {
+                let beyond =
+                    self.joints[i + 1].inertia_to_parent(&ws.transforms[i + 1], &composite);
+                self.joints[i].inertia.add(&beyond)
+            } else {
+                self.joints[i].inertia
+            };
+            let mut f = self.joints[i].inertia_along(&composite);
+            m[(i, i)] = self.joints[i].project(&f);
             for j in (0..i).rev() {
-                f = ws.transforms[j + 1].apply_transpose_force(&f);
-                let mij = self.joints[j].subspace.dot(&f);
+                f = self.joints[j + 1].force_to_parent(&ws.transforms[j + 1], &f);
+                let mij = self.joints[j].project(&f);
                 m[(i, j)] = mij;
                 m[(j, i)] = mij;
             }
@@ -246,7 +250,7 @@ impl Robot {
             for j in (0..=i).rev() {
                 for k in 0..PARAMETERS_PER_BODY {
                     y[(j, PARAMETERS_PER_BODY * i + k)] =
-                        self.joints[j].subspace.dot(&ws.unit_forces[k]);
+                        self.joints[j].project(&ws.unit_forces[k]);
                     if j > 0 {
                         ws.unit_forces[k] =
                             ws.transforms[j].apply_transpose_force(&ws.unit_forces[k]);

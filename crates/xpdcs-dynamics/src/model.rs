@@ -8,7 +8,7 @@
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use std::path::PathBuf;
 
-use crate::spatial::{Inertia, Motion};
+use crate::spatial::{Force, Inertia, Motion, Transform};
 
 /// How a moving joint moves its child.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -56,7 +56,7 @@ impl AxisKind {
 
     /// Rotation by `angle` about the axis.
     pub(crate) fn rotation(self, axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
-        let (s, c) = angle.sin_cos();
+        let (s, c) = libm::sincos(angle);
         match self {
             AxisKind::X => Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c),
             AxisKind::Y => Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c),
@@ -64,6 +64,38 @@ impl AxisKind {
             AxisKind::General => crate::spatial::axis_angle_sin_cos(axis, s, c),
         }
     }
+
+    /// `origin * rotation(angle)`: about a coordinate axis this mixes two of the origin's
+    /// columns (12 products instead of a 3x3 product's 27).
+    pub(crate) fn rotate(
+        self,
+        origin: &Matrix3<f64>,
+        axis: &Vector3<f64>,
+        angle: f64,
+    ) -> Matrix3<f64> {
+        let (s, c) = libm::sincos(angle);
+        match self {
+            AxisKind::X => mix_columns::<1, 2>(origin, s, c),
+            AxisKind::Y => mix_columns::<2, 0>(origin, s, c),
+            AxisKind::Z => mix_columns::<0, 1>(origin, s, c),
+            AxisKind::General => origin * crate::spatial::axis_angle_sin_cos(axis, s, c),
+        }
+    }
+}
+
+/// `origin` times the rotation about the third axis that takes e_I to c e_I + s e_J and e_J
+/// to c e_J - s e_I. The columns are constants so that indexing them costs nothing.
+#[inline]
+fn mix_columns<const I: usize, const J: usize>(
+    origin: &Matrix3<f64>,
+    s: f64,
+    c: f64,
+) -> Matrix3<f64> {
+    let (oi, oj) = (origin.column(I).into_owned(), origin.column(J).into_owned());
+    let mut out = *origin;
+    out.set_column(I, &(oi * c + oj * s));
+    out.set_column(J, &(oj * c - oi * s));
+    out
 }
 
 /// The URDF `<limit>` of a joint: position bounds (absent for continuous joints), effort and
@@ -99,6 +131,16 @@ pub struct Joint {
     pub inertia: Inertia,
     /// The motion subspace S in the child frame.
     pub(crate) subspace: Motion,
+    /// S as one coordinate of a spatial vector, when it is one: see [`Joint::project`].
+    subspace_coordinate: SubspaceCoordinate,
+}
+
+/// Which coordinate of a spatial vector a joint's subspace picks out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum SubspaceCoordinate {
+    Angular(usize),
+    Linear(usize),
+    General,
 }
 
 impl Joint {
@@ -116,6 +158,18 @@ impl Joint {
         } else {
             Motion::new(Vector3::zeros(), axis)
         };
+        let axis_kind = AxisKind::of(&axis);
+        let coordinate = match axis_kind {
+            AxisKind::X => Some(0),
+            AxisKind::Y => Some(1),
+            AxisKind::Z => Some(2),
+            AxisKind::General => None,
+        };
+        let subspace_coordinate = match (coordinate, kind.is_rotational()) {
+            (Some(k), true) => SubspaceCoordinate::Angular(k),
+            (Some(k), false) => SubspaceCoordinate::Linear(k),
+            (None, _) => SubspaceCoordinate::General,
+        };
         let rotation = *origin.rotation.to_rotation_matrix().matrix();
         Self {
             name,
@@ -123,12 +177,72 @@ impl Joint {
             parent_link: links.0,
             child_link: links.1,
             axis,
-            axis_kind: AxisKind::of(&axis),
+            axis_kind,
             origin_rotation: (rotation != Matrix3::identity()).then_some(rotation),
             origin,
             limits,
             inertia,
             subspace,
+            subspace_coordinate,
+        }
+    }
+
+    /// S^T f, what the spatial force `f` exerts along this joint. About or along a
+    /// coordinate axis it is one component of `f` (the same value the full product gives).
+    #[inline]
+    pub(crate) fn project(&self, f: &Force) -> f64 {
+        match self.subspace_coordinate {
+            SubspaceCoordinate::Angular(0) => f.moment.x,
+            SubspaceCoordinate::Angular(1) => f.moment.y,
+            SubspaceCoordinate::Angular(_) => f.moment.z,
+            SubspaceCoordinate::Linear(0) => f.force.x,
+            SubspaceCoordinate::Linear(1) => f.force.y,
+            SubspaceCoordinate::Linear(_) => f.force.z,
+            SubspaceCoordinate::General => self.subspace.dot(f),
+        }
+    }
+
+    /// `inertia`, in this joint's child frame, in the parent body's frame: `x` is the
+    /// joint's transform at the current angle ([`Robot::update_transforms`]). A rotation
+    /// about a coordinate axis on an unrotated origin takes the cheaper plane rotation.
+    #[inline]
+    pub(crate) fn inertia_to_parent(&self, x: &Transform, inertia: &Inertia) -> Inertia {
+        match (self.subspace_coordinate, self.origin_rotation) {
+            (SubspaceCoordinate::Angular(k), None) => x.apply_transpose_inertia_about(k, inertia),
+            _ => x.apply_transpose_inertia(inertia),
+        }
+    }
+
+    /// A force in this joint's child frame, in the parent body's frame (see
+    /// [`Joint::inertia_to_parent`]).
+    #[inline]
+    pub(crate) fn force_to_parent(&self, x: &Transform, f: &Force) -> Force {
+        match (self.subspace_coordinate, self.origin_rotation) {
+            (SubspaceCoordinate::Angular(k), None) => x.apply_transpose_force_about(k, f),
+            _ => x.apply_transpose_force(f),
+        }
+    }
+
+    /// I S, the force that gives `inertia` a unit rate along this joint: about a coordinate
+    /// axis e_k, the rotational inertia's column k and the first moment crossed with e_k.
+    #[inline]
+    pub(crate) fn inertia_along(&self, inertia: &Inertia) -> Force {
+        let h = &inertia.first_moment;
+        match self.subspace_coordinate {
+            // Column k of the rotational inertia, and -(h x e_k) written out.
+            SubspaceCoordinate::Angular(0) => Force::new(
+                inertia.rotational.column(0).into_owned(),
+                Vector3::new(0.0, -h.z, h.y),
+            ),
+            SubspaceCoordinate::Angular(1) => Force::new(
+                inertia.rotational.column(1).into_owned(),
+                Vector3::new(h.z, 0.0, -h.x),
+            ),
+            SubspaceCoordinate::Angular(_) => Force::new(
+                inertia.rotational.column(2).into_owned(),
+                Vector3::new(-h.y, h.x, 0.0),
+            ),
+            _ => inertia.mul_motion(&self.subspace),
         }
     }
 

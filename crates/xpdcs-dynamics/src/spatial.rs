@@ -122,17 +122,115 @@ impl Transform {
         )
     }
 
+    /// [`Transform::apply_transpose_force`] when the rotation is about the coordinate axis
+    /// `axis` (0, 1 or 2) alone: E^T turns vectors in one plane, 4 products instead of 9.
+    #[inline]
+    pub fn apply_transpose_force_about(&self, axis: usize, f: &Force) -> Force {
+        match axis {
+            0 => self.apply_transpose_force_about_axis::<1, 2>(f),
+            1 => self.apply_transpose_force_about_axis::<2, 0>(f),
+            _ => self.apply_transpose_force_about_axis::<0, 1>(f),
+        }
+    }
+
+    #[inline]
+    fn apply_transpose_force_about_axis<const I: usize, const J: usize>(&self, f: &Force) -> Force {
+        // R = E^T turns e_I to c e_I + s e_J.
+        let (c, s) = (self.rotation[(I, I)], self.rotation[(I, J)]);
+        let turn = |v: &Vector3<f64>| {
+            let mut out = *v;
+            out[I] = c * v[I] - s * v[J];
+            out[J] = s * v[I] + c * v[J];
+            out
+        };
+        let force = turn(&f.force);
+        Force::new(turn(&f.moment) + self.translation.cross(&force), force)
+    }
+
     /// Child-frame inertia to parent coordinates: `X^T I X`, computed structurally
-    /// (RBDA eq. 2.66) instead of as a 6x6 product.
+    /// (RBDA eq. 2.66) instead of as a 6x6 product: the rotation first, then the shift.
+    #[inline]
     pub fn apply_transpose_inertia(&self, inertia: &Inertia) -> Inertia {
-        let r = skew(&self.translation);
-        let rotated_h = self.rotation.tr_mul(&inertia.first_moment);
-        let h = skew(&rotated_h);
-        let rotated = self.rotation.tr_mul(&(inertia.rotational * self.rotation));
+        let e = &self.rotation;
+        let ie = inertia.rotational * e;
+        let mut rotated = Matrix3::zeros();
+        for i in 0..3 {
+            for j in i..3 {
+                let v = e[(0, i)] * ie[(0, j)] + e[(1, i)] * ie[(1, j)] + e[(2, i)] * ie[(2, j)];
+                rotated[(i, j)] = v;
+                rotated[(j, i)] = v;
+            }
+        }
+        self.shift_inertia(inertia.mass, &e.tr_mul(&inertia.first_moment), rotated)
+    }
+
+    /// [`Transform::apply_transpose_inertia`] when the rotation is about the coordinate axis
+    /// `axis` (0, 1 or 2) alone, as for a joint whose origin is not rotated: then E^T I E
+    /// mixes only the plane (i, j) normal to the axis, for a quarter of the products.
+    #[inline]
+    pub fn apply_transpose_inertia_about(&self, axis: usize, inertia: &Inertia) -> Inertia {
+        match axis {
+            0 => self.apply_transpose_inertia_about_axis::<0, 1, 2>(inertia),
+            1 => self.apply_transpose_inertia_about_axis::<1, 2, 0>(inertia),
+            _ => self.apply_transpose_inertia_about_axis::<2, 0, 1>(inertia),
+        }
+    }
+
+    /// About axis K, with (I, J) the plane normal to it in right-handed order.
+    #[inline]
+    fn apply_transpose_inertia_about_axis<const K: usize, const I: usize, const J: usize>(
+        &self,
+        inertia: &Inertia,
+    ) -> Inertia {
+        let (k, i, j) = (K, I, J);
+        // R = E^T turns e_i to c e_i + s e_j.
+        let (c, s) = (self.rotation[(i, i)], self.rotation[(i, j)]);
+        let r = &inertia.rotational;
+        let (ii, jj, ij, ik, jk) = (r[(i, i)], r[(j, j)], r[(i, j)], r[(i, k)], r[(j, k)]);
+        let (cc, ss, cs) = (c * c, s * s, c * s);
+        let mut rotated = Matrix3::zeros();
+        rotated[(i, i)] = cc * ii - 2.0 * cs * ij + ss * jj;
+        rotated[(j, j)] = ss * ii + 2.0 * cs * ij + cc * jj;
+        rotated[(k, k)] = r[(k, k)];
+        let ij_rotated = cs * (ii - jj) + (cc - ss) * ij;
+        let ik_rotated = c * ik - s * jk;
+        let jk_rotated = s * ik + c * jk;
+        rotated[(i, j)] = ij_rotated;
+        rotated[(j, i)] = ij_rotated;
+        rotated[(i, k)] = ik_rotated;
+        rotated[(k, i)] = ik_rotated;
+        rotated[(j, k)] = jk_rotated;
+        rotated[(k, j)] = jk_rotated;
+        let h = &inertia.first_moment;
+        let mut rotated_h = *h;
+        rotated_h[i] = c * h[i] - s * h[j];
+        rotated_h[j] = s * h[i] + c * h[j];
+        self.shift_inertia(inertia.mass, &rotated_h, rotated)
+    }
+
+    /// The inertia of mass `m`, first moment `h` and rotational inertia `rotated`, already in
+    /// parent axes, moved to the parent origin (the child origin is at `translation` p):
+    /// `rotated - ([p]x[h]x + [h]x[p]x) - m [p]x[p]x`, where the skew products are the outer
+    /// products h p^T + p h^T - 2 (p . h) 1 and p p^T - |p|^2 1. Only the six distinct
+    /// entries of the symmetric result are computed.
+    #[inline]
+    fn shift_inertia(&self, m: f64, h: &Vector3<f64>, mut rotated: Matrix3<f64>) -> Inertia {
+        let p = &self.translation;
+        let diagonal = 2.0 * p.dot(h) + m * p.norm_squared();
+        for i in 0..3 {
+            for j in i..3 {
+                let mut v = rotated[(i, j)] - (h[i] * p[j] + p[i] * h[j]) - m * p[i] * p[j];
+                if i == j {
+                    v += diagonal;
+                }
+                rotated[(i, j)] = v;
+                rotated[(j, i)] = v;
+            }
+        }
         Inertia {
-            mass: inertia.mass,
-            first_moment: rotated_h + self.translation * inertia.mass,
-            rotational: rotated - r * h - h * r - r * r * inertia.mass,
+            mass: m,
+            first_moment: h + p * m,
+            rotational: rotated,
         }
     }
 }
@@ -283,6 +381,49 @@ mod tests {
             (e_child - e_parent).abs() < 1e-12,
             "{e_child} vs {e_parent}"
         );
+    }
+
+    /// The plane-only rotation agrees with the general one for every coordinate axis.
+    #[test]
+    fn inertia_transform_about_a_coordinate_axis_matches_the_general_one() {
+        for axis in 0..3 {
+            let mut direction = Vector3::zeros();
+            direction[axis] = 1.0;
+            let r = axis_angle(&direction, 0.7);
+            let x = Transform::from_pose(&r, &Vector3::new(0.4, -0.1, 0.2));
+            let (general, special) = (
+                x.apply_transpose_inertia(&body()),
+                x.apply_transpose_inertia_about(axis, &body()),
+            );
+            assert!((general.first_moment - special.first_moment).norm() < 1e-15);
+            assert!(
+                (general.rotational - special.rotational).norm() < 1e-14,
+                "axis {axis}"
+            );
+        }
+    }
+
+    #[test]
+    fn force_transform_about_a_coordinate_axis_matches_the_general_one() {
+        let f = Force::new(Vector3::new(1.0, 2.0, -3.0), Vector3::new(0.5, -0.25, 4.0));
+        for axis in 0..3 {
+            let mut direction = Vector3::zeros();
+            direction[axis] = 1.0;
+            let r = axis_angle(&direction, -2.1);
+            let x = Transform::from_pose(&r, &Vector3::new(0.4, -0.1, 0.2));
+            let (general, special) = (
+                x.apply_transpose_force(&f),
+                x.apply_transpose_force_about(axis, &f),
+            );
+            assert!(
+                (general.moment - special.moment).norm() < 1e-14,
+                "axis {axis}"
+            );
+            assert!(
+                (general.force - special.force).norm() < 1e-14,
+                "axis {axis}"
+            );
+        }
     }
 
     /// Power is frame-independent: (X v) . f_child == v . (X^T f_child).

@@ -7,6 +7,12 @@
 //! and two of h/2 from the same state, combined as 2 x(h/2) - x(h). Every evaluation of
 //! the dynamics is still rapier's; the combination cancels the first-order error
 //! (EXPERIMENTS.md, "Plant accuracy and cost").
+//!
+//! A step much shorter than the substep (the stretch between the sample and a command
+//! landing just after it) is not worth three of rapier's: it takes one, with its position
+//! update made trapezoidal, q1 = q0 + h (v0 + v1) / 2 instead of rapier's q0 + h v1. That
+//! removes the error that dominates a short step (h^2 a / 2 in position); what is left is
+//! second order in h, a small fraction of the substep.
 
 use rapier3d_f64::math::{Matrix, Pose, Rotation, Vector};
 use rapier3d_f64::prelude::{
@@ -19,7 +25,8 @@ use xpdcs_dynamics::{Gravity, JointKind, Robot, Workspace};
 /// Which integrator moves the arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ArmModel {
-    /// rapier's multibody, each step extrapolated from three of rapier's (second order).
+    /// rapier's multibody, each step extrapolated from three of rapier's (second order); a
+    /// short step takes one, trapezoidal in position.
     Rapier,
     /// rapier's multibody, rapier's own step (semi-implicit Euler, first order).
     RapierEuler,
@@ -85,6 +92,8 @@ pub struct RapierArm {
     axes: Vec<Vector>,
     /// Extrapolate each step from three of rapier's (see the module's comment).
     extrapolate: bool,
+    /// Steps shorter than this take one rapier step, trapezoidal in position.
+    short_step: f64,
     /// The state before a step and after its full rapier step, (q, qd) each.
     start: (Vec<f64>, Vec<f64>),
     full: (Vec<f64>, Vec<f64>),
@@ -97,6 +106,13 @@ impl std::fmt::Debug for RapierArm {
             .finish_non_exhaustive()
     }
 }
+
+/// A step shorter than this fraction of the substep is a short step (see the module's
+/// comment). On the star at 800 Hz the commands land 93-123 us after the sample, 0.07-0.10
+/// of the period; measured, short steps taken this way move the settled errors of figures 4
+/// and 5 by under 0.002 % of the oracle's, and a run takes five rapier steps a period
+/// instead of nine.
+const SHORT_STEP_FRACTION: f64 = 0.2;
 
 /// The multibody link of each body.
 fn link_ids(world: &PhysicsWorld, bodies: &[RigidBodyHandle]) -> Vec<MultibodyLinkId> {
@@ -156,6 +172,7 @@ impl RapierArm {
             links: Vec::new(),
             kinds: robot.joints.iter().map(|j| j.kind).collect(),
             extrapolate,
+            short_step: substep * SHORT_STEP_FRACTION,
             start: (vec![0.0; robot.dof()], vec![0.0; robot.dof()]),
             full: (vec![0.0; robot.dof()], vec![0.0; robot.dof()]),
             axes: robot.joints.iter().map(|j| vector(&j.axis)).collect(),
@@ -222,6 +239,19 @@ impl RapierArm {
         self.state(&mut start.0, &mut start.1);
         self.rapier_step(tau, h);
         self.state(&mut full.0, &mut full.1);
+        if h < self.short_step {
+            for ((q, q0), (v, v0)) in full
+                .0
+                .iter_mut()
+                .zip(&start.0)
+                .zip(full.1.iter().zip(&start.1))
+            {
+                *q = q0 + 0.5 * h * (v0 + v);
+            }
+            self.set_state(&full.0, &full.1);
+            (self.start, self.full) = (start, full);
+            return;
+        }
         self.set_state(&start.0, &start.1);
         self.rapier_step(tau, 0.5 * h);
         self.rapier_step(tau, 0.5 * h);

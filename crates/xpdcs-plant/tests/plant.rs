@@ -6,7 +6,7 @@ use common::*;
 use xpdcs_control::{Controller, Gains, Reference};
 use xpdcs_dynamics::nalgebra::{DMatrix, DVector};
 use xpdcs_dynamics::{Gravity, Robot};
-use xpdcs_plant::{ArmModel, DriveParams, Payload, Plant, PlantSettings, SensorParams};
+use xpdcs_plant::{Arm, ArmModel, DriveParams, Payload, Plant, PlantSettings, SensorParams};
 
 fn fig4(settings: &PlantSettings, controller: &mut Controller, skip: f64) -> Run {
     let scara = robot("gmf_a500.urdf");
@@ -72,6 +72,57 @@ fn extrapolated_rapier_converges_at_second_order_to_the_oracle() {
     assert!(
         (1.5..2.5).contains(&(one / two)),
         "order: {one:.2e} / {two:.2e}"
+    );
+}
+
+/// A step much shorter than the substep (a command landing just after the sample) takes one
+/// rapier step with a trapezoidal position update: its position is far closer to the
+/// oracle's than rapier's own step, its velocity the same.
+#[test]
+fn short_steps_are_trapezoidal_in_position() {
+    let scara = robot("gmf_a500.urdf");
+    let (q0, qd0, tau) = ([0.3, -0.8], [1.5, -2.0], [40.0, -12.0]);
+    let (period, h) = (1.0 / RATE_HZ, 93e-6);
+    let after = |model, steps: usize| {
+        let mut arm = Arm::new(model, &scara, true, period);
+        arm.set_state(&q0, &qd0);
+        for _ in 0..steps {
+            arm.step(&tau, h / steps as f64);
+        }
+        let (mut q, mut qd) = ([0.0; 2], [0.0; 2]);
+        arm.state(&mut q, &mut qd);
+        (q, qd)
+    };
+    let oracle = after(ArmModel::Analytic, 64);
+    let gap = |(q, qd): ([f64; 2], [f64; 2])| {
+        let dq = (0..2)
+            .map(|j| (q[j] - oracle.0[j]).abs())
+            .fold(0.0, f64::max);
+        let dv = (0..2)
+            .map(|j| (qd[j] - oracle.1[j]).abs())
+            .fold(0.0, f64::max);
+        (dq, dv)
+    };
+    let (short, euler) = (
+        gap(after(ArmModel::Rapier, 1)),
+        gap(after(ArmModel::RapierEuler, 1)),
+    );
+    assert!(
+        euler.0 > 1e-8,
+        "rapier's own step is off by h^2 a / 2: {:.2e}",
+        euler.0
+    );
+    assert!(
+        short.0 < 1e-3 * euler.0,
+        "position: short step {:.2e}, rapier's own {:.2e}",
+        short.0,
+        euler.0
+    );
+    assert!(
+        (short.1 - euler.1).abs() <= 1e-12,
+        "velocity: {:.2e} vs {:.2e}",
+        short.1,
+        euler.1
     );
 }
 

@@ -170,6 +170,9 @@ pub struct NodeArgs {
     pub prefix: String,
     #[arg(long)]
     pub root: PathBuf,
+    /// The run paces cycles in wall time (the launcher's `--pacing realtime`).
+    #[arg(long)]
+    pub paced: bool,
 }
 
 pub fn node(args: &NodeArgs) -> Result<(), CliError> {
@@ -194,6 +197,7 @@ pub fn node(args: &NodeArgs) -> Result<(), CliError> {
         prefix: args.prefix.clone(),
         root: args.root.clone(),
         wake: true,
+        paced: args.paced,
     };
     xpdcs_runtime::serve_node(&isolation, plan, id, &experiment)
         .map_err(|e| CliError::Run(format!("transputer '{}': {e}", args.node)))

@@ -109,6 +109,7 @@ pub fn run_planned(
     }
     let isolation = Isolation {
         wake: options.isolation != IsolationMode::Inline,
+        paced: options.pacing == crate::options::Pacing::Realtime,
         ..Isolation::unique()
     };
     if let Some(runs) = isolation.root.parent() {
@@ -269,7 +270,7 @@ impl Actors<'_> {
                             id,
                             &experiment,
                         )?;
-                        serve(node, &plan, id)
+                        serve(node, &plan, id, isolation.paced)
                     })
                     .map(|h| (id, Some(h)))
                     .map_err(|e| {
@@ -409,6 +410,7 @@ impl Actors<'_> {
                 .args(&launcher.args)
                 .args(["--node", name, "--prefix", &self.isolation.prefix, "--root"])
                 .arg(&self.isolation.root)
+                .args(self.isolation.paced.then_some("--paced"))
                 // Its lifeline: the child exits when this end closes (crate::lifeline).
                 .stdin(std::process::Stdio::piped())
                 .spawn()
@@ -467,7 +469,7 @@ pub fn serve_node(
     experiment: &Experiment,
 ) -> Result<(), RunError> {
     let node = transputer::<ipc::Service>(isolation, plan.clone(), id, experiment)?;
-    serve(node, &plan, id)
+    serve(node, &plan, id, isolation.paced)
 }
 
 /// Every transputer on the engine's thread, advanced by direct calls.

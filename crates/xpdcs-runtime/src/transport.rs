@@ -24,6 +24,9 @@ pub struct Isolation {
     /// Whether receivers sleep on events (thread and process modes): inline stepping calls
     /// every actor in turn, so it skips the notifications.
     pub wake: bool,
+    /// The engine paces cycles in wall time (realtime pacing): between cycles a transputer
+    /// goes to sleep soon after its last grant instead of looking on (`wire::Patience`).
+    pub paced: bool,
 }
 
 impl Isolation {
@@ -39,6 +42,7 @@ impl Isolation {
             prefix,
             root,
             wake: true,
+            paced: false,
         }
     }
 

@@ -29,27 +29,41 @@ pub const ENGINE: &str = "engine";
 /// when both sides are awake, and a sleeping thread's wake-up tens of microseconds.
 const SPIN: Duration = Duration::from_micros(300);
 
+/// How long a transputer of a paced run looks for its next grant after answering one. The
+/// rest of a cycle's rounds follow within microseconds, but the next cycle is a period
+/// away, and the engine wakes every transputer shortly before it (`Network::wake`):
+/// looking on for [`SPIN`] kept each transputer busy for half of every period, and under
+/// `SCHED_FIFO` the kernel's realtime throttling (95 % of each second) then stopped them
+/// all for the last 50-70 ms of a second (measured in process mode: 519 overruns in 20 s).
+const SPIN_PACED: Duration = Duration::from_micros(50);
+
 /// Waits for something that comes soon: looks again at once while it has been waiting
-/// less than [`SPIN`], then sleeps on `ports`' wake-up event for up to [`IDLE`].
+/// less than its spin, then sleeps on `ports`' wake-up event for up to [`IDLE`].
 struct Patience {
     since: Instant,
+    spin: Duration,
 }
 
 impl Patience {
     fn new() -> Self {
+        Self::spinning(SPIN)
+    }
+
+    fn spinning(spin: Duration) -> Self {
         Patience {
             since: Instant::now(),
+            spin,
         }
     }
 
     /// Look again soon; after a sleep (woken, or its timeout), keep looking for `SPIN`:
     /// what woke it is usually the first of a round's messages.
     fn wait<S: Service>(&mut self, ports: &Ports<S>) -> Result<(), RunError> {
-        if self.since.elapsed() < SPIN {
+        if self.since.elapsed() < self.spin {
             std::thread::yield_now();
         } else {
             ports.wait(IDLE)?;
-            self.since = Instant::now();
+            *self = Self::new();
         }
         Ok(())
     }
@@ -289,7 +303,13 @@ impl<S: Service> Network for WireNetwork<'_, S> {
 
 /// One transputer's life on its own thread or process: announce itself, then handle each
 /// grant until the stop, reporting after each.
-pub fn serve<S: Service>(mut node: Transputer<S>, plan: &Plan, id: NodeId) -> Result<(), RunError> {
+pub fn serve<S: Service>(
+    mut node: Transputer<S>,
+    plan: &Plan,
+    id: NodeId,
+    paced: bool,
+) -> Result<(), RunError> {
+    let after_grant = if paced { SPIN_PACED } else { SPIN };
     let grants = node.ports().listen(&plan.grant_service(id), Qos::Grant)?;
     let report = node
         .ports()
@@ -359,7 +379,7 @@ pub fn serve<S: Service>(mut node: Transputer<S>, plan: &Plan, id: NodeId) -> Re
         }
         if granted > 0 {
             idle_since = Instant::now();
-            patience = Patience::new();
+            patience = Patience::spinning(after_grant);
             continue;
         } else if idle_since.elapsed() > STARTUP {
             return Err(RunError::new(

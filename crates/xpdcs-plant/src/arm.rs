@@ -11,8 +11,8 @@
 //! A step much shorter than the substep (the stretch between the sample and a command
 //! landing just after it) is not worth three of rapier's: it takes one, with its position
 //! update made trapezoidal, q1 = q0 + h (v0 + v1) / 2 instead of rapier's q0 + h v1. That
-//! removes the error that dominates a short step (h^2 a / 2 in position); what is left is
-//! second order in h, a small fraction of the substep.
+//! removes the error that dominates a short step (h^2 a / 2 in position); what is left, in
+//! the velocity, is of order h^2 times the change of the acceleration, small at that h.
 
 use rapier3d_f64::math::{Matrix, Pose, Rotation, Vector};
 use rapier3d_f64::prelude::{
@@ -109,9 +109,9 @@ impl std::fmt::Debug for RapierArm {
 
 /// A step shorter than this fraction of the substep is a short step (see the module's
 /// comment). On the star at 800 Hz the commands land 93-123 us after the sample, 0.07-0.10
-/// of the period; measured, short steps taken this way move the settled errors of figures 4
-/// and 5 by under 0.002 % of the oracle's, and a run takes five rapier steps a period
-/// instead of nine.
+/// of the period. Measured, taking them this way moved the settled gaps to the oracle on
+/// figures 4 and 5 from 0.00017 and 0.019 % to 0.00015 and 0.017 %, and a run takes five
+/// rapier steps a period instead of nine.
 const SHORT_STEP_FRACTION: f64 = 0.2;
 
 /// The multibody link of each body.

@@ -38,6 +38,7 @@ if [ $# -eq 0 ]; then
 fi
 pairs=()
 for urdf in "$@"; do
+  [ -f "$urdf" ] || { echo "run.sh: no such URDF file: $urdf" >&2; exit 2; }
   text="$work/$(basename "$urdf" .urdf).pinocchio.txt"
   "$work/urdf_to_text" "$urdf" "$text"
   pairs+=("$urdf" "$text")

@@ -5,14 +5,20 @@
 #include <pinocchio/serialization.hpp>
 
 #include <cstdio>
+#include <exception>
 
 int main(int argc, char **argv) {
   if (argc != 3) {
     std::fprintf(stderr, "usage: %s ROBOT.urdf MODEL.txt\n", argv[0]);
     return 2;
   }
-  pinocchio::Model model;
-  pinocchio::urdf::buildModel(argv[1], model);
-  model.saveToText(argv[2]);
+  try {
+    pinocchio::Model model;
+    pinocchio::urdf::buildModel(argv[1], model);
+    model.saveToText(argv[2]);
+  } catch (const std::exception &e) {
+    std::fprintf(stderr, "%s: Pinocchio cannot load it: %s\n", argv[1], e.what());
+    return 2;
+  }
   return 0;
 }

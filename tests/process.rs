@@ -374,7 +374,7 @@ fn the_transputers_die_with_a_killed_launcher() {
         "left after the next run: {:?}",
         shared_memory(&prefix)
     );
-    let root = std::env::temp_dir().join("xpdcs-iox");
+    let root = xpdcs_runtime::Isolation::runs_dir();
     let roots: Vec<_> = std::fs::read_dir(&root)
         .map(|d| {
             d.filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))

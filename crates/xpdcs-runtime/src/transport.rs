@@ -30,6 +30,18 @@ pub struct Isolation {
 }
 
 impl Isolation {
+    /// Where runs make their iceoryx2 root directories: one directory per user, so that a
+    /// run as one user does not fail on a directory another user's run created.
+    pub fn runs_dir() -> std::path::PathBuf {
+        use std::os::unix::fs::MetadataExt;
+        // /proc/self belongs to the process's effective user.
+        let name = match std::fs::metadata("/proc/self") {
+            Ok(m) => format!("xpdcs-iox-{}", m.uid()),
+            Err(_) => "xpdcs-iox".to_string(),
+        };
+        std::env::temp_dir().join(name)
+    }
+
     /// A fresh prefix and root for this process and run.
     pub fn unique() -> Self {
         use std::sync::atomic::{AtomicU32, Ordering};
@@ -37,7 +49,7 @@ impl Isolation {
         let run = RUNS.fetch_add(1, Ordering::Relaxed);
         let nanos = crate::packet::wall_ns() % 1_000_000;
         let prefix = format!("x{}_{run}_{nanos}_", std::process::id());
-        let root = std::env::temp_dir().join("xpdcs-iox").join(&prefix);
+        let root = Self::runs_dir().join(&prefix);
         Isolation {
             prefix,
             root,

@@ -116,7 +116,8 @@ pub fn run_planned(
         crate::lifeline::remove_leftovers(runs);
     }
     // Before the logger and the actors start: they inherit the scheduling.
-    let scheduling = (options.pacing == crate::options::Pacing::Realtime)
+    let scheduling = isolation
+        .paced
         .then(crate::priority::RealtimeScheduling::acquire);
     let described = scheduling.as_ref().map(|s| s.description.as_str());
     let logger = match &options.log {

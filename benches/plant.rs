@@ -1,6 +1,6 @@
-//! Plant cost per 800 Hz control period (all its substeps): rapier extrapolated (the
-//! default), rapier's own step and the RK4 oracle, at several substep counts, for the 2-DoF
-//! SCARA and the 6-DoF PUMA 560. `cargo bench --bench plant`.
+//! Plant cost per 800 Hz control period (all its substeps): rapier's dynamics at second
+//! order (the default), rapier's own step and the RK4 oracle, at several substep counts,
+//! for the 2-DoF SCARA and the 6-DoF PUMA 560. `cargo bench --bench plant`.
 
 use std::path::Path;
 

@@ -1,18 +1,23 @@
 //! The rigid arm, integrated either by rapier (a reduced-coordinate multibody) or by RK4 on
 //! the dynamics crate (the accuracy oracle). Both take joint torques held over one step.
 //!
-//! rapier's step is semi-implicit Euler: first order, and its velocity is the leapfrog's,
-//! half a step behind the positions, which a controller reads as a delay. By default each
-//! step is therefore extrapolated (local Richardson extrapolation): one rapier step of h
-//! and two of h/2 from the same state, combined as 2 x(h/2) - x(h). Every evaluation of
-//! the dynamics is still rapier's; the combination cancels the first-order error
-//! (EXPERIMENTS.md, "Plant accuracy and cost").
+//! rapier's own step is semi-implicit Euler: first order, its velocity the leapfrog's, half
+//! a step behind the positions (which a controller reads as a delay), and its mass matrix
+//! augmented by dt times the Coriolis and gyroscopic derivatives. By default rapier is
+//! used for its dynamics only: a rapier step of 1e-12 s ([`EVALUATION_DT`])
+//! computes the multibody's accelerations at the state it is given, with the dt-dependent
+//! terms vanished, and the arm is integrated from those by a second-order scheme that
+//! evaluates once per step (velocity Verlet with a predicted end velocity):
 //!
-//! A step much shorter than the substep (the stretch between the sample and a command
-//! landing just after it) is not worth three of rapier's: it takes one, with its position
-//! update made trapezoidal, q1 = q0 + h (v0 + v1) / 2 instead of rapier's q0 + h v1. That
-//! removes the error that dominates a short step (h^2 a / 2 in position); what is left, in
-//! the velocity, is of order h^2 times the change of the acceleration, small at that h.
+//! ```text
+//! v_half = v0 + h a0 / 2,   q1 = q0 + h v_half,   a1 = a(q1, v0 + h a0),   v1 = v_half + h a1 / 2
+//! ```
+//!
+//! a1 is the next step's a0 (its velocity differs from v1 by O(h^2), which leaves the
+//! scheme second order). When the torques change between steps (a command landed), the
+//! next step's a0 moves by M^-1 (tau' - tau), solved with the LU of rapier's own mass matrix
+//! from that evaluation: accelerations are affine in the torques. So a step of any length
+//! costs one rapier step (EXPERIMENTS.md, "Plant accuracy and cost").
 
 use rapier3d_f64::math::{Matrix, Pose, Rotation, Vector};
 use rapier3d_f64::prelude::{
@@ -25,8 +30,7 @@ use xpdcs_dynamics::{Gravity, JointKind, Robot, Workspace};
 /// Which integrator moves the arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ArmModel {
-    /// rapier's multibody, each step extrapolated from three of rapier's (second order); a
-    /// short step takes one, trapezoidal in position.
+    /// rapier's multibody dynamics, integrated at second order with one evaluation a step.
     Rapier,
     /// rapier's multibody, rapier's own step (semi-implicit Euler, first order).
     RapierEuler,
@@ -81,6 +85,12 @@ fn mass_properties(inertia: &xpdcs_dynamics::spatial::Inertia) -> MassProperties
     MassProperties::with_inertia_matrix(vector(&com), m, matrix(&about_com))
 }
 
+/// The length of the rapier step that evaluates the accelerations: short enough that the
+/// dt-scaled terms rapier adds to its mass matrix (implicit Coriolis and gyroscopic forces)
+/// are about 1e-12 of it, and that rapier skips its energy guard (which needs
+/// dt max|v| >= 1e-3); positive, because rapier skips the dynamics of a step of zero.
+pub const EVALUATION_DT: f64 = 1e-12;
+
 /// The arm as a rapier multibody. Joint torques become equal and opposite body torques (or
 /// forces at the joint, for prismatic joints): rapier has no generalized-force input.
 pub struct RapierArm {
@@ -90,13 +100,22 @@ pub struct RapierArm {
     links: Vec<MultibodyLinkId>,
     kinds: Vec<JointKind>,
     axes: Vec<Vector>,
-    /// Extrapolate each step from three of rapier's (see the module's comment).
-    extrapolate: bool,
-    /// Steps shorter than this take one rapier step, trapezoidal in position.
-    short_step: f64,
-    /// The state before a step and after its full rapier step, (q, qd) each.
-    start: (Vec<f64>, Vec<f64>),
-    full: (Vec<f64>, Vec<f64>),
+    /// Each joint's index in rapier's generalized coordinates.
+    dofs: Vec<usize>,
+    /// Take rapier's own steps (`ArmModel::RapierEuler`) instead of evaluating its dynamics.
+    own_step: bool,
+    /// The state (q, qd); for rapier's own steps, a copy of rapier's.
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    /// The acceleration at the state (with the predicted velocity) under `accel_tau`.
+    accel: Vec<f64>,
+    accel_tau: Vec<f64>,
+    accel_valid: bool,
+    /// Scratch: half-step velocity, the end state evaluated, M^-1 dtau in rapier's order.
+    v_half: Vec<f64>,
+    q_end: Vec<f64>,
+    qd_end: Vec<f64>,
+    dtau: rapier3d_f64::na::DVector<f64>,
 }
 
 impl std::fmt::Debug for RapierArm {
@@ -106,13 +125,6 @@ impl std::fmt::Debug for RapierArm {
             .finish_non_exhaustive()
     }
 }
-
-/// A step shorter than this fraction of the substep is a short step (see the module's
-/// comment). On the star at 800 Hz the commands land 93-123 us after the sample, 0.07-0.10
-/// of the period. Measured, taking them this way moved the settled gaps to the oracle on
-/// figures 4 and 5 from 0.00017 and 0.019 % to 0.00015 and 0.017 %, and a run takes five
-/// rapier steps a period instead of nine.
-const SHORT_STEP_FRACTION: f64 = 0.2;
 
 /// The multibody link of each body.
 fn link_ids(world: &PhysicsWorld, bodies: &[RigidBodyHandle]) -> Vec<MultibodyLinkId> {
@@ -128,14 +140,16 @@ fn link_ids(world: &PhysicsWorld, bodies: &[RigidBodyHandle]) -> Vec<MultibodyLi
 }
 
 impl RapierArm {
-    pub fn new(robot: &Robot, gravity: bool, substep: f64, extrapolate: bool) -> Self {
+    /// `own_step`: advance with rapier's own steps of at most `substep` (semi-implicit
+    /// Euler), instead of the second-order scheme on rapier's accelerations.
+    pub fn new(robot: &Robot, gravity: bool, substep: f64, own_step: bool) -> Self {
         let mut world = PhysicsWorld::new();
         world.gravity = if gravity {
             vector(&robot.gravity)
         } else {
             Vector::ZERO
         };
-        world.integration_parameters.dt = substep;
+        world.integration_parameters.dt = if own_step { substep } else { EVALUATION_DT };
         // One solver pass per step: the plant's own steps set the resolution, so torques
         // can change at any step boundary.
         world.integration_parameters.num_solver_iterations = 1;
@@ -168,13 +182,21 @@ impl RapierArm {
             bodies.push(body);
             parent = body;
         }
+        let n = robot.dof();
         let mut arm = RapierArm {
             links: Vec::new(),
+            dofs: Vec::new(),
             kinds: robot.joints.iter().map(|j| j.kind).collect(),
-            extrapolate,
-            short_step: substep * SHORT_STEP_FRACTION,
-            start: (vec![0.0; robot.dof()], vec![0.0; robot.dof()]),
-            full: (vec![0.0; robot.dof()], vec![0.0; robot.dof()]),
+            own_step,
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
+            accel: vec![0.0; n],
+            accel_tau: vec![0.0; n],
+            accel_valid: false,
+            v_half: vec![0.0; n],
+            q_end: vec![0.0; n],
+            qd_end: vec![0.0; n],
+            dtau: rapier3d_f64::na::DVector::zeros(n),
             axes: robot.joints.iter().map(|j| vector(&j.axis)).collect(),
             world,
             base,
@@ -192,6 +214,12 @@ impl RapierArm {
         mb.set_self_contacts_enabled(false);
         // Collapsing the fixed root renumbers the links: look them up again.
         arm.links = link_ids(&arm.world, &arm.bodies);
+        let mb = &arm.world.multibody_joints[arm.links[0].multibody];
+        arm.dofs = arm
+            .links
+            .iter()
+            .map(|l| mb.link(l.id).expect("link exists").assembly_id())
+            .collect();
         arm
     }
 
@@ -201,6 +229,14 @@ impl RapierArm {
     }
 
     pub fn set_state(&mut self, q: &[f64], qd: &[f64]) {
+        self.q.copy_from_slice(q);
+        self.qd.copy_from_slice(qd);
+        self.accel_valid = false;
+        self.put_state(q, qd);
+    }
+
+    /// Give rapier's multibody the state (q, qd), with its bodies' poses.
+    fn put_state(&mut self, q: &[f64], qd: &[f64]) {
         let mb = self
             .world
             .multibody_joints
@@ -210,66 +246,99 @@ impl RapierArm {
             let link = mb.link_mut(link_id.id).expect("link exists");
             let current = link.joint.coords()[Self::coordinate(self.kinds[i])];
             link.joint.apply_displacement(&[q[i] - current]);
-            let dof = link.assembly_id();
-            mb.generalized_velocity_mut()[dof] = qd[i];
+            mb.generalized_velocity_mut()[self.dofs[i]] = qd[i];
         }
         mb.forward_kinematics(&self.world.bodies, true);
         mb.update_rigid_bodies(&mut self.world.bodies, true);
     }
 
     pub fn state(&self, q: &mut [f64], qd: &mut [f64]) {
+        q.copy_from_slice(&self.q);
+        qd.copy_from_slice(&self.qd);
+    }
+
+    /// rapier's state after its own step.
+    fn read_state(&mut self) {
         let mb = &self.world.multibody_joints[self.links[0].multibody];
         for (i, link_id) in self.links.iter().enumerate() {
             let link = mb.link(link_id.id).expect("link exists");
-            q[i] = link.joint.coords()[Self::coordinate(self.kinds[i])];
-            qd[i] = mb.joint_velocity(link)[0];
+            self.q[i] = link.joint.coords()[Self::coordinate(self.kinds[i])];
+            self.qd[i] = mb.joint_velocity(link)[0];
         }
     }
 
     /// Advance `h` with the joint torques `tau` held.
     pub fn step(&mut self, tau: &[f64], h: f64) {
-        if !self.extrapolate {
-            self.rapier_step(tau, h);
+        if self.own_step {
+            self.world.integration_parameters.dt = h;
+            self.apply_torques(tau);
+            self.world.step();
+            self.read_state();
             return;
         }
-        let (mut start, mut full) = (
-            std::mem::take(&mut self.start),
-            std::mem::take(&mut self.full),
+        if !self.accel_valid {
+            let (q, qd) = (std::mem::take(&mut self.q), std::mem::take(&mut self.qd));
+            self.evaluate(&q, &qd, tau);
+            (self.q, self.qd) = (q, qd);
+        } else if self.accel_tau != tau {
+            self.retorque(tau);
+        }
+        for i in 0..self.q.len() {
+            let a0 = self.accel[i];
+            self.v_half[i] = self.qd[i] + 0.5 * h * a0;
+            self.q_end[i] = self.q[i] + h * self.v_half[i];
+            self.qd_end[i] = self.qd[i] + h * a0;
+        }
+        let (q_end, qd_end) = (
+            std::mem::take(&mut self.q_end),
+            std::mem::take(&mut self.qd_end),
         );
-        self.state(&mut start.0, &mut start.1);
-        self.rapier_step(tau, h);
-        self.state(&mut full.0, &mut full.1);
-        if h < self.short_step {
-            for ((q, q0), (v, v0)) in full
-                .0
-                .iter_mut()
-                .zip(&start.0)
-                .zip(full.1.iter().zip(&start.1))
-            {
-                *q = q0 + 0.5 * h * (v0 + v);
-            }
-            self.set_state(&full.0, &full.1);
-            (self.start, self.full) = (start, full);
-            return;
+        self.evaluate(&q_end, &qd_end, tau);
+        for i in 0..self.q.len() {
+            self.q[i] = q_end[i];
+            self.qd[i] = self.v_half[i] + 0.5 * h * self.accel[i];
         }
-        self.set_state(&start.0, &start.1);
-        self.rapier_step(tau, 0.5 * h);
-        self.rapier_step(tau, 0.5 * h);
-        // start := 2 x(h/2) - x(h), reusing its buffers.
-        self.state(&mut start.0, &mut start.1);
-        for (x, f) in start.0.iter_mut().zip(&full.0) {
-            *x = 2.0 * *x - f;
-        }
-        for (v, f) in start.1.iter_mut().zip(&full.1) {
-            *v = 2.0 * *v - f;
-        }
-        self.set_state(&start.0, &start.1);
-        (self.start, self.full) = (start, full);
+        (self.q_end, self.qd_end) = (q_end, qd_end);
     }
 
-    /// One step of rapier's pipeline.
-    fn rapier_step(&mut self, tau: &[f64], h: f64) {
-        self.world.integration_parameters.dt = h;
+    /// rapier's accelerations at (q, qd) under `tau`, into `accel`.
+    fn evaluate(&mut self, q: &[f64], qd: &[f64], tau: &[f64]) {
+        self.put_state(q, qd);
+        self.apply_torques(tau);
+        self.world.step();
+        let mb = &self.world.multibody_joints[self.links[0].multibody];
+        let accelerations = mb.generalized_acceleration();
+        for (a, &dof) in self.accel.iter_mut().zip(&self.dofs) {
+            *a = accelerations[dof];
+        }
+        self.accel_tau.copy_from_slice(tau);
+        self.accel_valid = true;
+    }
+
+    /// The torques changed at this instant: a += M^-1 (tau - accel_tau), with rapier's mass
+    /// matrix of the last evaluation (at this configuration).
+    fn retorque(&mut self, tau: &[f64]) {
+        self.dtau.fill(0.0);
+        for i in 0..tau.len() {
+            self.dtau[self.dofs[i]] = tau[i] - self.accel_tau[i];
+        }
+        let mb = &self.world.multibody_joints[self.links[0].multibody];
+        if !mb.inv_augmented_mass().solve_mut(&mut self.dtau) {
+            // A singular mass matrix (no inertia on some axis): evaluate afresh instead.
+            let (q, qd) = (std::mem::take(&mut self.q), std::mem::take(&mut self.qd));
+            self.evaluate(&q, &qd, tau);
+            (self.q, self.qd) = (q, qd);
+            return;
+        }
+        for i in 0..tau.len() {
+            self.accel[i] += self.dtau[self.dofs[i]];
+        }
+        self.accel_tau.copy_from_slice(tau);
+    }
+
+    /// Joint torques as equal and opposite body torques (forces, for prismatic joints), on
+    /// the bodies' current poses.
+    fn apply_torques(&mut self, tau: &[f64]) {
         for b in &self.bodies {
             let body = &mut self.world.bodies[*b];
             body.reset_torques(false);
@@ -301,7 +370,6 @@ impl RapierArm {
                 }
             }
         }
-        self.world.step();
     }
 
     /// Add a point mass rigidly to the last link, at `position` in its frame.
@@ -316,6 +384,7 @@ impl RapierArm {
             ));
         let body = *self.bodies.last().expect("a robot has a body");
         self.world.bodies[body].set_additional_mass_properties(mass_properties(&with), true);
+        self.accel_valid = false;
     }
 }
 
@@ -465,7 +534,7 @@ impl Arm {
                 robot,
                 gravity,
                 substep,
-                model == ArmModel::Rapier,
+                model == ArmModel::RapierEuler,
             ))),
             ArmModel::Analytic => Arm::Analytic(Box::new(AnalyticArm::new(robot, gravity))),
         }

@@ -46,10 +46,9 @@ fn plant_periods_do_not_allocate() {
         }
         let allocated = allocations() - before;
         let substeps = (plant.steps() - steps_before) as usize;
-        // rapier's pipeline allocates per step; an extrapolated substep takes three.
+        // rapier's pipeline allocates per step; either rapier arm takes one a substep.
         let rapier_bookkeeping = match model {
-            ArmModel::Rapier => 3 * 4 * (scara.dof() + 2) * substeps,
-            ArmModel::RapierEuler => 4 * (scara.dof() + 2) * substeps,
+            ArmModel::Rapier | ArmModel::RapierEuler => 4 * (scara.dof() + 2) * substeps,
             ArmModel::Analytic => 0,
         };
         assert!(

@@ -41,10 +41,11 @@ fn rapier_and_analytic_plants_agree_within_1_percent_under_pd() {
     }
 }
 
-/// NLCT's settled error, the quantity most sensitive to the integrator: extrapolated rapier
-/// steps converge at second order to the RK4 oracle, rapier's own at first order.
+/// NLCT's settled error, the quantity most sensitive to the integrator: the scheme on
+/// rapier's accelerations converges at second order to the RK4 oracle, rapier's own step at
+/// first order.
 #[test]
-fn extrapolated_rapier_converges_at_second_order_to_the_oracle() {
+fn rapier_dynamics_converge_at_second_order_to_the_oracle() {
     let scara = robot("gmf_a500.urdf");
     let settled = |model, substeps| {
         let run = fig4(
@@ -62,7 +63,7 @@ fn extrapolated_rapier_converges_at_second_order_to_the_oracle() {
             .fold(0.0, f64::max)
     };
     let (one, two) = (gap(ArmModel::Rapier, 1), gap(ArmModel::Rapier, 2));
-    assert!(one < 1e-5, "extrapolated, 1 substep: {one:.2e}");
+    assert!(one < 1e-5, "rapier's dynamics, 1 substep: {one:.2e}");
     assert!(
         (3.0..5.0).contains(&(one / two)),
         "order: {one:.2e} / {two:.2e}"
@@ -75,19 +76,26 @@ fn extrapolated_rapier_converges_at_second_order_to_the_oracle() {
     );
 }
 
-/// A step much shorter than the substep (a command landing just after the sample) takes one
-/// rapier step with a trapezoidal position update: its position is far closer to the
-/// oracle's than rapier's own step, its velocity the same.
+/// One period as a run splits it: 93 us, a command on one joint, 1.5 us, a command on the
+/// other, the rest. Each piece is one step; the torques change between them, so the second
+/// and third steps start from accelerations moved by M^-1 dtau. The state at the end is
+/// the oracle's far more closely than rapier's own three steps give it.
 #[test]
-fn short_steps_are_trapezoidal_in_position() {
+fn a_period_split_at_its_commands_follows_the_oracle() {
     let scara = robot("gmf_a500.urdf");
-    let (q0, qd0, tau) = ([0.3, -0.8], [1.5, -2.0], [40.0, -12.0]);
-    let (period, h) = (1.0 / RATE_HZ, 93e-6);
+    let (q0, qd0) = ([0.3, -0.8], [1.5, -2.0]);
+    let pieces = [
+        (93e-6, [40.0, -12.0]),
+        (1.5e-6, [55.0, -12.0]),
+        (1.0 / RATE_HZ - 94.5e-6, [55.0, -3.0]),
+    ];
     let after = |model, steps: usize| {
-        let mut arm = Arm::new(model, &scara, true, period);
+        let mut arm = Arm::new(model, &scara, true, 1.0 / RATE_HZ);
         arm.set_state(&q0, &qd0);
-        for _ in 0..steps {
-            arm.step(&tau, h / steps as f64);
+        for (h, tau) in &pieces {
+            for _ in 0..steps {
+                arm.step(tau, h / steps as f64);
+            }
         }
         let (mut q, mut qd) = ([0.0; 2], [0.0; 2]);
         arm.state(&mut q, &mut qd);
@@ -103,26 +111,16 @@ fn short_steps_are_trapezoidal_in_position() {
             .fold(0.0, f64::max);
         (dq, dv)
     };
-    let (short, euler) = (
+    let (ours, euler) = (
         gap(after(ArmModel::Rapier, 1)),
         gap(after(ArmModel::RapierEuler, 1)),
     );
+    // Measured: (5.2e-8, 5.9e-7) against rapier's own (3.1e-5, 1.8e-5). Skipping the
+    // acceleration's update for a torque change costs about 1e-2 in velocity.
+    assert!(ours.0 < 2e-7 && ours.1 < 3e-6, "ours {ours:?}");
     assert!(
-        euler.0 > 1e-8,
-        "rapier's own step is off by h^2 a / 2: {:.2e}",
-        euler.0
-    );
-    assert!(
-        short.0 < 1e-3 * euler.0,
-        "position: short step {:.2e}, rapier's own {:.2e}",
-        short.0,
-        euler.0
-    );
-    assert!(
-        (short.1 - euler.1).abs() <= 1e-12,
-        "velocity: {:.2e} vs {:.2e}",
-        short.1,
-        euler.1
+        ours.0 < 1e-2 * euler.0 && ours.1 < 0.1 * euler.1,
+        "ours {ours:?}, rapier's own step {euler:?}"
     );
 }
 

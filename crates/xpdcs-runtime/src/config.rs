@@ -31,8 +31,8 @@ use xpdcs_toml::{Bound, ConfigError, Source, Spanned, span_of};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum ModelName {
-    /// rapier, each step extrapolated from three of its own (second order); a short step
-    /// (a command just after the sample) takes one, trapezoidal in position.
+    /// rapier's multibody dynamics, integrated at second order with one rapier evaluation a
+    /// step (`xpdcs_plant::arm`).
     #[default]
     Rapier,
     /// rapier's own step (semi-implicit Euler, first order).

@@ -249,7 +249,9 @@ impl RapierArm {
             mb.generalized_velocity_mut()[self.dofs[i]] = qd[i];
         }
         mb.forward_kinematics(&self.world.bodies, true);
-        mb.update_rigid_bodies(&mut self.world.bodies, true);
+        // Poses only: the torques' axes need them, and rapier's step updates the world
+        // mass properties itself after its own forward kinematics.
+        mb.update_rigid_bodies(&mut self.world.bodies, false);
     }
 
     pub fn state(&self, q: &mut [f64], qd: &mut [f64]) {

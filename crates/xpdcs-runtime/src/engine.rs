@@ -70,12 +70,13 @@ impl Records<'_> {
 /// The transputers of a run, wherever they run.
 pub(crate) trait Network {
     /// Let transputer `lp` handle its events before `horizon` (now, or once collected);
-    /// `mail`: something may have been sent to it since its last grant.
+    /// `mail`: the LPs that may have sent it something since its last grant, as
+    /// [`crate::packet::mail_bit`]s.
     fn grant(
         &mut self,
         lp: Lp,
         horizon: Ns,
-        mail: bool,
+        mail: u64,
         records: &mut Records,
     ) -> Result<(), RunError>;
     /// The reports of every grant since the last call, in any order.
@@ -159,7 +160,8 @@ pub(crate) fn run<S: Service>(
     };
     let mut next = vec![0; lps];
     let mut last = vec![0; lps];
-    let mut mail = vec![true; lps];
+    // Per LP, who may have sent it something: its inputs from anyone else are empty.
+    let mut mail = vec![u64::MAX; lps];
     let mut grants: Vec<(Lp, Ns)> = Vec::with_capacity(lps);
     let mut reports: Vec<(Lp, Done)> = Vec::with_capacity(lps);
     let mut pace = (pacing == Pacing::Realtime).then(|| Pace {
@@ -231,13 +233,15 @@ pub(crate) fn run<S: Service>(
             next[*lp] = done.next;
             last[*lp] = done.last;
         }
-        for (_, done) in &reports {
+        for (from, done) in &reports {
             for &(to, at) in done.sent() {
                 next[to] = next[to].min(at);
             }
             let bits = done.mailed;
             for (lp, m) in mail.iter_mut().enumerate() {
-                *m |= bits & crate::packet::mail_bit(lp) != 0;
+                if bits & crate::packet::mail_bit(lp) != 0 {
+                    *m |= crate::packet::mail_bit(*from);
+                }
             }
         }
         if (1..lps).all(|lp| next[lp] == NEVER) {
@@ -262,7 +266,7 @@ pub(crate) fn run<S: Service>(
 /// One round: the granted transputers and the plant advance; their reports.
 fn step<S: Service>(
     grants: &[(Lp, Ns)],
-    mail: &mut [bool],
+    mail: &mut [u64],
     plant: &mut PlantLp<S>,
     net: &mut dyn Network,
     logger: Option<&Logger>,

@@ -163,12 +163,16 @@ impl<S: Service> PlantLp<S> {
         }
     }
 
-    fn drain(&mut self) -> Result<(), RunError> {
+    /// Read the drive wires of the actuators in `mail` (`crate::packet::mail_bit`s).
+    fn drain(&mut self, mail: u64) -> Result<(), RunError> {
         let plan = self.plan.clone();
         let inputs = std::mem::take(&mut self.inputs);
         let mut result = Ok(());
         for (j, input) in inputs.iter().enumerate() {
             let from = lp_of(plan.actuator(j));
+            if mail & crate::packet::mail_bit(from) == 0 {
+                continue;
+            }
             result = input
                 .drain(|p| {
                     let r = Message::decode(p, &plan, &input.name)?;
@@ -200,16 +204,16 @@ impl<S: Service> PlantLp<S> {
         result
     }
 
-    /// Handle every event before `horizon` (reading the drive wires if `mail` says a
-    /// command may be in them).
+    /// Handle every event before `horizon` (reading the drive wires of the actuators
+    /// `mail` says may have sent a command).
     pub fn advance(
         &mut self,
         horizon: Ns,
         log: Option<&Logger>,
-        mail: bool,
+        mail: u64,
     ) -> Result<Done, RunError> {
-        if mail {
-            self.drain()?;
+        if mail != 0 {
+            self.drain(mail)?;
         }
         self.mailed = 0;
         loop {

@@ -484,7 +484,7 @@ impl Network for InlineNetwork {
         &mut self,
         lp: Lp,
         horizon: xpdcs_topology::Ns,
-        mail: bool,
+        mail: u64,
         records: &mut Records,
     ) -> Result<(), RunError> {
         let node = &mut self.nodes[lp - 1];

@@ -198,7 +198,7 @@ impl<'a, S: Service> WireNetwork<'a, S> {
 }
 
 impl<S: Service> Network for WireNetwork<'_, S> {
-    fn grant(&mut self, lp: Lp, horizon: Ns, _: bool, _: &mut Records) -> Result<(), RunError> {
+    fn grant(&mut self, lp: Lp, horizon: Ns, _: u64, _: &mut Records) -> Result<(), RunError> {
         let id = lp - 1;
         self.grants[id].send(Message::Grant { horizon }.encode(0))?;
         self.waiting[id] = true;
@@ -335,7 +335,7 @@ pub fn serve<S: Service>(
                 Message::Grant { horizon } if !stop && failure.is_none() => {
                     // Across threads a transputer always reads its inputs: what the engine
                     // knows of its mail is only what the last round reported.
-                    match node.advance(horizon, true) {
+                    match node.advance(horizon, u64::MAX) {
                         Ok(done) => {
                             for record in node.take_up() {
                                 report.send(record.encode(0))?;

@@ -234,9 +234,10 @@ impl<S: Service> Transputer<S> {
         self.core.lp
     }
 
-    /// Handle every event before `horizon`; report the next one and what was sent. Its
-    /// inputs are read only if `mail` says something may be in them.
-    pub fn advance(&mut self, horizon: Ns, mail: bool) -> Result<Done, RunError> {
+    /// Handle every event before `horizon`; report the next one and what was sent. Only
+    /// the inputs from the LPs in `mail` (`crate::packet::mail_bit`s) are read: nothing
+    /// else can be in them.
+    pub fn advance(&mut self, horizon: Ns, mail: u64) -> Result<Done, RunError> {
         self.core.sent_min.fill(NEVER);
         self.core.mailed = 0;
         if !self.core.started {
@@ -244,8 +245,8 @@ impl<S: Service> Transputer<S> {
             self.role.start(&mut self.core)?;
             self.dispatch()?;
         }
-        if mail {
-            self.core.drain()?;
+        if mail != 0 {
+            self.core.drain(mail)?;
         }
         while let Some(Reverse(e)) = self.core.events.peek().copied() {
             if e.key.0 >= horizon {
@@ -361,12 +362,15 @@ impl<S: Service> Core<S> {
     }
 
     /// Take in everything the inputs hold: messages become events at their times.
-    fn drain(&mut self) -> Result<(), RunError> {
+    fn drain(&mut self, mail: u64) -> Result<(), RunError> {
         let plan = self.plan.clone();
         // Out of `self` while draining: taking a message changes the rest of it.
         let inputs = std::mem::take(&mut self.inputs);
         let mut result = Ok(());
         for (i, (from, input)) in inputs.iter().enumerate() {
+            if mail & crate::packet::mail_bit(*from) == 0 {
+                continue;
+            }
             result = input
                 .drain(|p| {
                     let r = Message::decode(p, &plan, &input.name)?;

@@ -214,6 +214,14 @@ impl RapierArm {
         mb.set_self_contacts_enabled(false);
         // Collapsing the fixed root renumbers the links: look them up again.
         arm.links = link_ids(&arm.world, &arm.bodies);
+        // rapier's first step after the multibody is built gets its velocity-dependent
+        // accelerations wrong (measured: 0.9 % off the articulated-body algorithm for a
+        // prismatic joint riding a revolute one, moving); every later step agrees. So it
+        // takes that step here, at rest, where it moves nothing that `set_state` keeps.
+        let dt = arm.world.integration_parameters.dt;
+        arm.world.integration_parameters.dt = EVALUATION_DT;
+        arm.world.step();
+        arm.world.integration_parameters.dt = dt;
         let mb = &arm.world.multibody_joints[arm.links[0].multibody];
         arm.dofs = arm
             .links
@@ -248,10 +256,10 @@ impl RapierArm {
             link.joint.apply_displacement(&[q[i] - current]);
             mb.generalized_velocity_mut()[self.dofs[i]] = qd[i];
         }
+        // The world mass properties too: rapier's step reads them before it refreshes
+        // them (without, a prismatic joint riding a revolute one drifts at first order).
         mb.forward_kinematics(&self.world.bodies, true);
-        // Poses only: the torques' axes need them, and rapier's step updates the world
-        // mass properties itself after its own forward kinematics.
-        mb.update_rigid_bodies(&mut self.world.bodies, false);
+        mb.update_rigid_bodies(&mut self.world.bodies, true);
     }
 
     pub fn state(&self, q: &mut [f64], qd: &mut [f64]) {

@@ -124,6 +124,68 @@ fn a_period_split_at_its_commands_follows_the_oracle() {
     );
 }
 
+/// A revolute-prismatic-revolute arm with tilted axes and offset origins, moving from the
+/// start: torques and forces act in the joints' frames (a prismatic joint's forces at the
+/// child's origin), and rapier's dynamics follow the oracle's at second order, with gravity,
+/// open loop, over 50 periods. (It also catches rapier's first step: see `RapierArm::new`.)
+#[test]
+fn a_prismatic_joint_between_revolute_ones_follows_the_oracle() {
+    let link = |name: &str, mass: f64| {
+        format!(
+            r#"<link name="{name}"><inertial><origin xyz="0.05 0.02 0.1"/><mass value="{mass}"/>
+               <inertia ixx="0.02" iyy="0.03" izz="0.015" ixy="0.001" ixz="0" iyz="0.002"/></inertial></link>"#
+        )
+    };
+    let urdf = format!(
+        r#"<robot name="rpr">
+  <link name="base"/>{}{}{}
+  <joint name="turn" type="revolute"><parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0.3" rpy="0.1 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="100" velocity="5"/></joint>
+  <joint name="slide" type="prismatic"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0.2 0 0.1" rpy="0 0.3 0.2"/><axis xyz="1 0 0"/>
+    <limit lower="-0.5" upper="0.5" effort="100" velocity="1"/></joint>
+  <joint name="wrist" type="revolute"><parent link="l2"/><child link="l3"/>
+    <origin xyz="0.1 0.05 0" rpy="0 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="100" velocity="5"/></joint>
+</robot>"#,
+        link("l1", 2.0),
+        link("l2", 1.5),
+        link("l3", 0.8)
+    );
+    let arm = Robot::from_urdf_str(&urdf, "rpr.urdf").unwrap_or_else(|e| panic!("{e}"));
+    let (q0, qd0, tau) = ([0.2, 0.05, -0.4], [0.8, -0.3, 1.1], [3.0, -4.0, 0.7]);
+    let after = |model, steps: usize| {
+        let mut plant = Arm::new(model, &arm, true, 1.0 / RATE_HZ);
+        plant.set_state(&q0, &qd0);
+        for _ in 0..50 * steps {
+            plant.step(&tau, 1.0 / RATE_HZ / steps as f64);
+        }
+        let (mut q, mut qd) = ([0.0; 3], [0.0; 3]);
+        plant.state(&mut q, &mut qd);
+        (q, qd)
+    };
+    let oracle = after(ArmModel::Analytic, 16);
+    let gap = |substeps| {
+        let (q, qd) = after(ArmModel::Rapier, substeps);
+        let dq = (0..3)
+            .map(|j| (q[j] - oracle.0[j]).abs())
+            .fold(0.0, f64::max);
+        let dv = (0..3)
+            .map(|j| (qd[j] - oracle.1[j]).abs())
+            .fold(0.0, f64::max);
+        (dq, dv)
+    };
+    // Measured: (5.4e-7, 3.5e-6) at one substep, a quarter of that at two. rapier's own
+    // step needs 128 substeps for 7.8e-6 and 7.3e-6.
+    let (one, two) = (gap(1), gap(2));
+    assert!(one.0 < 2e-6 && one.1 < 1e-5, "one substep: {one:?}");
+    assert!(
+        (3.0..5.0).contains(&(one.0 / two.0)) && (3.0..5.0).contains(&(one.1 / two.1)),
+        "order: {one:?} against {two:?}"
+    );
+}
+
 #[test]
 fn nlct_on_rapier_tracks_figure_4_within_2e_4() {
     let scara = robot("gmf_a500.urdf");

@@ -76,6 +76,17 @@ fn rapier_dynamics_converge_at_second_order_to_the_oracle() {
     );
 }
 
+/// The largest position and velocity differences between two states (q, qd).
+fn state_gap(got: (&[f64], &[f64]), oracle: (&[f64], &[f64])) -> (f64, f64) {
+    let largest = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
+    (largest(got.0, oracle.0), largest(got.1, oracle.1))
+}
+
 /// One period as a run splits it: 93 us, a command on one joint, 1.5 us, a command on the
 /// other, the rest. Each piece is one step; the torques change between them, so the second
 /// and third steps start from accelerations moved by M^-1 dtau. The state at the end is
@@ -102,15 +113,7 @@ fn a_period_split_at_its_commands_follows_the_oracle() {
         (q, qd)
     };
     let oracle = after(ArmModel::Analytic, 64);
-    let gap = |(q, qd): ([f64; 2], [f64; 2])| {
-        let dq = (0..2)
-            .map(|j| (q[j] - oracle.0[j]).abs())
-            .fold(0.0, f64::max);
-        let dv = (0..2)
-            .map(|j| (qd[j] - oracle.1[j]).abs())
-            .fold(0.0, f64::max);
-        (dq, dv)
-    };
+    let gap = |(q, qd): ([f64; 2], [f64; 2])| state_gap((&q, &qd), (&oracle.0, &oracle.1));
     let (ours, euler) = (
         gap(after(ArmModel::Rapier, 1)),
         gap(after(ArmModel::RapierEuler, 1)),
@@ -168,13 +171,7 @@ fn a_prismatic_joint_between_revolute_ones_follows_the_oracle() {
     let oracle = after(ArmModel::Analytic, 16);
     let gap = |substeps| {
         let (q, qd) = after(ArmModel::Rapier, substeps);
-        let dq = (0..3)
-            .map(|j| (q[j] - oracle.0[j]).abs())
-            .fold(0.0, f64::max);
-        let dv = (0..3)
-            .map(|j| (qd[j] - oracle.1[j]).abs())
-            .fold(0.0, f64::max);
-        (dq, dv)
+        state_gap((&q, &qd), (&oracle.0, &oracle.1))
     };
     // Measured: (5.4e-7, 3.5e-6) at one substep, a quarter of that at two. rapier's own
     // step needs 128 substeps for 7.8e-6 and 7.3e-6.

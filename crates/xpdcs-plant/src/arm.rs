@@ -287,9 +287,7 @@ impl RapierArm {
             return;
         }
         if !self.accel_valid {
-            let (q, qd) = (std::mem::take(&mut self.q), std::mem::take(&mut self.qd));
-            self.evaluate(&q, &qd, tau);
-            (self.q, self.qd) = (q, qd);
+            self.evaluate_here(tau);
         } else if self.accel_tau != tau {
             self.retorque(tau);
         }
@@ -309,6 +307,13 @@ impl RapierArm {
             self.qd[i] = self.v_half[i] + 0.5 * h * self.accel[i];
         }
         (self.q_end, self.qd_end) = (q_end, qd_end);
+    }
+
+    /// rapier's accelerations at the arm's own state under `tau`, into `accel`.
+    fn evaluate_here(&mut self, tau: &[f64]) {
+        let (q, qd) = (std::mem::take(&mut self.q), std::mem::take(&mut self.qd));
+        self.evaluate(&q, &qd, tau);
+        (self.q, self.qd) = (q, qd);
     }
 
     /// rapier's accelerations at (q, qd) under `tau`, into `accel`.
@@ -335,9 +340,7 @@ impl RapierArm {
         let mb = &self.world.multibody_joints[self.links[0].multibody];
         if !mb.inv_augmented_mass().solve_mut(&mut self.dtau) {
             // A singular mass matrix (no inertia on some axis): evaluate afresh instead.
-            let (q, qd) = (std::mem::take(&mut self.q), std::mem::take(&mut self.qd));
-            self.evaluate(&q, &qd, tau);
-            (self.q, self.qd) = (q, qd);
+            self.evaluate_here(tau);
             return;
         }
         for i in 0..tau.len() {

@@ -1,5 +1,7 @@
 //! Per-cycle compute of the paper's control laws (one `Controller::update`), for the 2-DoF
 //! SCARA, the 3-DoF planar arm and the 6-DoF PUMA 560 (ANLCT in its regressor form there).
+//! `pd_direct` and `nlct_direct` call the law's own type, without the `Box<dyn ControlLaw>`
+//! that `Controller` (and so the emulator) calls through: the dispatch's cost side by side.
 //!
 //! `cargo bench --bench control`; the closing notes quote the medians.
 
@@ -9,7 +11,8 @@ use std::path::Path;
 use criterion::{Criterion, criterion_group, criterion_main};
 use xpdcs_control::reference::PaperJoints;
 use xpdcs_control::{
-    Adaptation, ControlInput, Controller, Gains, InitialEstimate, Reference, Setpoint,
+    Adaptation, ControlInput, ControlLaw, Controller, Gains, InitialEstimate, Nlct, Pd, Reference,
+    Setpoint,
 };
 use xpdcs_dynamics::Robot;
 
@@ -53,20 +56,36 @@ fn laws(c: &mut Criterion) {
         let qd: Vec<f64> = (0..n).map(|i| 0.5 - 0.1 * i as f64).collect();
         let mut tau = vec![0.0; n];
         let mut group = c.benchmark_group(label);
+        let input = || ControlInput {
+            q: black_box(&q),
+            qd: black_box(&qd),
+            reference: &sp,
+            dt: 1.0 / 800.0,
+        };
         for (name, mut law) in controllers {
             group.bench_function(name, |b| {
                 b.iter(|| {
-                    let input = ControlInput {
-                        q: black_box(&q),
-                        qd: black_box(&qd),
-                        reference: &sp,
-                        dt: 1.0 / 800.0,
-                    };
-                    law.update(&input, &mut tau);
+                    // Opaque, as the experiment's controller is to a transputer: no
+                    // devirtualisation.
+                    black_box(&mut law).update(&input(), &mut tau);
                     black_box(&tau);
                 })
             });
         }
+        let mut pd = Pd::new(gains.clone());
+        group.bench_function("pd_direct", |b| {
+            b.iter(|| {
+                pd.update(&input(), &mut tau);
+                black_box(&tau);
+            })
+        });
+        let mut nlct = Nlct::new(robot.clone(), gains.clone());
+        group.bench_function("nlct_direct", |b| {
+            b.iter(|| {
+                nlct.update(&input(), &mut tau);
+                black_box(&tau);
+            })
+        });
         group.finish();
     }
 }

@@ -8,9 +8,9 @@
 use std::path::{Path, PathBuf};
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use xpdcs_control::{Laws, NLCT};
 use xpdcs_log::Encoding;
 use xpdcs_plant::ArmModel;
-use xpdcs_runtime::config::LawName;
 use xpdcs_runtime::{Experiment, IsolationMode, RunOptions};
 use xpdcs_topology::Topology;
 
@@ -37,8 +37,13 @@ fn runtime(c: &mut Criterion) {
         ("rapier", ArmModel::Rapier),
         ("analytic", ArmModel::Analytic),
     ] {
-        let mut e =
-            Experiment::load(&repo("configs/fig4.toml"), None, Some(LawName::Nlct)).unwrap();
+        let mut e = Experiment::load(
+            &repo("configs/fig4.toml"),
+            None,
+            Some(NLCT),
+            &Laws::builtin(),
+        )
+        .unwrap();
         e.plant.model = model;
         for (mode, isolation) in [
             ("inline", IsolationMode::Inline),
@@ -68,7 +73,13 @@ fn runtime(c: &mut Criterion) {
     group.finish();
     // Logging: the same 10 s run without a log and with one in each encoding, interleaved so
     // that the machine's drift falls on all three alike.
-    let mut e = Experiment::load(&repo("configs/fig4.toml"), None, Some(LawName::Nlct)).unwrap();
+    let mut e = Experiment::load(
+        &repo("configs/fig4.toml"),
+        None,
+        Some(NLCT),
+        &Laws::builtin(),
+    )
+    .unwrap();
     e.plant.model = ArmModel::Rapier;
     let log = std::env::temp_dir().join(format!("xpdcs-bench-{}.mcap", std::process::id()));
     let t = Topology::load(&repo("topologies/star.toml")).unwrap();

@@ -42,7 +42,13 @@ fn assert_documented(doc: &str, table: &str, keys: &[String]) {
 
 fn experiment_error(text: &str) -> String {
     let path = Path::new("configs/fig4.toml");
-    match xpdcs_runtime::Experiment::parse(path, text.to_string(), None, None) {
+    match xpdcs_runtime::Experiment::parse(
+        path,
+        text.to_string(),
+        None,
+        None,
+        &xpdcs_control::Laws::builtin(),
+    ) {
         Ok(_) => panic!("an unknown key was accepted:\n{text}"),
         Err(e) => e.to_string(),
     }

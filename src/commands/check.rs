@@ -3,21 +3,15 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use clap::{Args, ValueEnum};
+use clap::Args;
 use serde_json::json;
-use xpdcs_control::{Adaptation, Controller, Gains, InitialEstimate};
+use xpdcs_control::config::FormName;
+use xpdcs_control::{Adaptation, AdaptationSetup, Gains, InitialEstimate, LawSetup, Laws, NLCT};
 use xpdcs_dynamics::Robot;
 use xpdcs_topology::time::seconds;
 use xpdcs_topology::{BoundTopology, ChannelPolicy, CycleTiming, Topology, Workload};
 
 use super::CliError;
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum LawArg {
-    Pd,
-    Nlct,
-    Anlct,
-}
 
 #[derive(Debug, Args)]
 pub struct CheckArgs {
@@ -30,8 +24,8 @@ pub struct CheckArgs {
     /// The control law whose operation count sets the controller's compute time [default:
     /// the experiment's law, as for `run`: of --config, or of run's default configs/fig4.toml
     /// for a two-joint topology without --robot; nlct for any other robot].
-    #[arg(long, value_enum)]
-    pub law: Option<LawArg>,
+    #[arg(long)]
+    pub law: Option<String>,
     /// Also validate an experiment on this topology exactly as `run --config` does at its
     /// start (robot, gains, drives against the rate, the run's memory), and time its law.
     #[arg(long)]
@@ -73,37 +67,41 @@ pub fn default_robot(joints: usize, topology: &Path) -> Result<PathBuf, CliError
     })
 }
 
-/// What a law costs on `robot`, for the timing model.
-pub fn workload(robot: &Robot, law: LawArg) -> Workload {
+/// What a law costs on `robot` without an experiment, for the timing model: the law built
+/// with unit gains, no model error and no parameters of its own.
+pub fn workload(robot: &Robot, law: &str, laws: &Laws) -> Result<Workload, CliError> {
     let n = robot.dof();
     let gains = Gains::diagonal(&vec![1.0; n], &vec![1.0; n]);
-    let adaptation = Adaptation {
-        gamma_m: 1.0,
-        gamma_c: 1.0,
-        epsilon: 1.0,
-        initial: InitialEstimate::Zero,
+    let adaptation = AdaptationSetup {
+        adaptation: Adaptation {
+            gamma_m: 1.0,
+            gamma_c: 1.0,
+            epsilon: 1.0,
+            initial: InitialEstimate::Zero,
+        },
+        from_true_robot: false,
+        form: FormName::Auto,
     };
-    let controller = match law {
-        LawArg::Pd => Controller::pd(gains),
-        LawArg::Nlct => Controller::nlct(robot.clone(), gains),
-        LawArg::Anlct => Controller::anlct_planar(robot, gains.clone(), adaptation)
-            .unwrap_or_else(|_| Controller::anlct_regressor(robot.clone(), gains, adaptation)),
+    let params = Default::default();
+    let src = xpdcs_toml::Source {
+        path: Path::new("(check without --config)"),
+        text: "",
     };
-    let adaptation_flops = controller.adaptation_flops();
-    Workload {
-        dof: n,
-        control_flops: controller.flops() - adaptation_flops,
-        adaptation_flops,
-        estimate_values: controller.estimate_count(),
-    }
+    let setup = LawSetup::new(src, robot, robot, &gains, &adaptation, &params);
+    let controller = laws.build(law, &setup, false).map_err(|e| {
+        CliError::Input(format!(
+            "{e}\n  hint: give an experiment that sets the law's parameters with --config FILE"
+        ))
+    })?;
+    Ok(xpdcs_runtime::workload(&controller))
 }
 
-pub fn run(args: &CheckArgs) -> Result<(), CliError> {
+pub fn run(args: &CheckArgs, laws: &Laws) -> Result<(), CliError> {
     if let Some(d) = args.duration {
         super::run::check_duration(d)?;
     }
     if let Some(config) = &args.config {
-        return with_experiment(args, config);
+        return with_experiment(args, config, laws);
     }
     super::run::missing_topology_hint(&args.topology)?;
     let topology = Topology::load(&args.topology).map_err(|e| CliError::Input(e.to_string()))?;
@@ -115,9 +113,9 @@ pub fn run(args: &CheckArgs) -> Result<(), CliError> {
         && joints == 2
         && let Some(config) = shipped(Path::new(super::run::DEFAULT_CONFIG), &args.topology)
     {
-        return with_experiment(args, &config);
+        return with_experiment(args, &config, laws);
     }
-    let law = args.law.unwrap_or(LawArg::Nlct);
+    let law = args.law.as_deref().unwrap_or(NLCT);
     let robot_path = match &args.robot {
         Some(p) => p.clone(),
         None => default_robot(joints, &args.topology)?,
@@ -127,7 +125,7 @@ pub fn run(args: &CheckArgs) -> Result<(), CliError> {
     let bound = topology
         .bind(&names)
         .map_err(|e| CliError::Input(e.to_string()))?;
-    let work = workload(&robot, law);
+    let work = workload(&robot, law, laws)?;
     // What a run refuses of the network alone (routes too long for a message's hop
     // record, a run too long to keep), refused here with the same message; with the
     // e-stop channels a run has by default.
@@ -138,18 +136,19 @@ pub fn run(args: &CheckArgs) -> Result<(), CliError> {
 
 /// `check --config`: the experiment is built and planned as `run` builds and plans it, so
 /// that what one refuses the other refuses, with one message.
-fn with_experiment(args: &CheckArgs, config: &Path) -> Result<(), CliError> {
-    let (experiment, bound) =
-        super::run::load(&args.topology, config, args.robot.as_deref(), args.law)?;
+fn with_experiment(args: &CheckArgs, config: &Path, laws: &Laws) -> Result<(), CliError> {
+    let (experiment, bound) = super::run::load(
+        &args.topology,
+        config,
+        args.robot.as_deref(),
+        args.law.as_deref(),
+        laws,
+    )?;
     let duration = args.duration.unwrap_or(experiment.duration_s);
     xpdcs_runtime::plan(bound.clone(), &experiment, duration, false)
         .map_err(super::run::run_error)?;
-    let law = match experiment.controller.kind() {
-        xpdcs_control::LawKind::Pd => LawArg::Pd,
-        xpdcs_control::LawKind::Nlct => LawArg::Nlct,
-        xpdcs_control::LawKind::Anlct => LawArg::Anlct,
-    };
-    let work = xpdcs_runtime::workload(&experiment);
+    let law = experiment.controller.name();
+    let work = xpdcs_runtime::workload(&experiment.controller);
     print(args, &bound, &experiment.robot, law, &work)
 }
 
@@ -157,7 +156,7 @@ fn print(
     args: &CheckArgs,
     bound: &BoundTopology,
     robot: &Robot,
-    law: LawArg,
+    law: &str,
     work: &Workload,
 ) -> Result<(), CliError> {
     let timing = bound.cycle_timing(work);
@@ -167,14 +166,6 @@ fn print(
         print!("{}", to_text(bound, robot, law, work, &timing));
     }
     Ok(())
-}
-
-fn law_name(law: LawArg) -> &'static str {
-    match law {
-        LawArg::Pd => "pd",
-        LawArg::Nlct => "nlct",
-        LawArg::Anlct => "anlct",
-    }
 }
 
 fn depth(policy: &ChannelPolicy) -> Option<usize> {
@@ -200,7 +191,7 @@ fn us_ns(ns: xpdcs_topology::Ns) -> String {
 fn to_json(
     b: &BoundTopology,
     robot: &Robot,
-    law: LawArg,
+    law: &str,
     work: &Workload,
     timing: &CycleTiming,
 ) -> String {
@@ -249,7 +240,7 @@ fn to_json(
         "rate_hz": t.rate_hz, "period_s": t.period(),
         "protocol": {"exchange": t.protocol.exchange.as_str(), "channel": t.protocol.channel.as_str(), "depth": depth(&t.protocol.channel)},
         "robot": robot.name, "joints": robot.joint_names().collect::<Vec<_>>(),
-        "law": law_name(law), "control_flops": work.control_flops, "adaptation_flops": work.adaptation_flops,
+        "law": law, "control_flops": work.control_flops, "adaptation_flops": work.adaptation_flops,
         "nodes": nodes, "links": links, "routes": routes,
         "timing": {
             "compute_start_s": timing.compute_start(), "compute_end_s": timing.compute_end(),
@@ -264,7 +255,7 @@ fn to_json(
 fn to_text(
     b: &BoundTopology,
     robot: &Robot,
-    law: LawArg,
+    law: &str,
     work: &Workload,
     timing: &CycleTiming,
 ) -> String {
@@ -291,7 +282,7 @@ fn to_text(
         policy,
         robot.name,
         robot.dof(),
-        law_name(law),
+        law,
         work.control_flops + work.adaptation_flops,
         if t.adaptation().is_some() {
             format!(" ({} on the adaptation node)", work.adaptation_flops)

@@ -3,12 +3,11 @@
 use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
-use xpdcs_runtime::config::LawName;
+use xpdcs_control::Laws;
 use xpdcs_runtime::{Experiment, IsolationMode, Pacing, Progress, RunError, RunOptions};
 use xpdcs_topology::{BoundTopology, Topology};
 
 use super::CliError;
-use super::check::LawArg;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum IsolationArg {
@@ -42,10 +41,10 @@ pub struct RunArgs {
     /// paper's figure 4 experiment on the GMF A-500.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Replace the config's control law (its gains stay: the paper compares laws at equal
-    /// gains) [default: the config's law].
-    #[arg(long, value_enum, visible_alias = "controller")]
-    pub law: Option<LawArg>,
+    /// Replace the config's control law with a registered one (its gains stay: the paper
+    /// compares laws at equal gains) [default: the config's law].
+    #[arg(long, visible_alias = "controller")]
+    pub law: Option<String>,
     /// Simulated seconds (default: the config's duration_s).
     #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
@@ -131,14 +130,8 @@ fn launcher(args: &RunArgs, config: &Path) -> Result<xpdcs_runtime::Launcher, Cl
         // Every transputer's plan must agree on whether the controller reports to the log.
         node.push("--logging".into());
     }
-    if let Some(l) = args.law {
-        node.extend([
-            "--law".into(),
-            l.to_possible_value()
-                .expect("every law has a name")
-                .get_name()
-                .to_string(),
-        ]);
+    if let Some(l) = &args.law {
+        node.extend(["--law".into(), l.clone()]);
     }
     Ok(xpdcs_runtime::Launcher {
         program,
@@ -157,8 +150,8 @@ pub struct NodeArgs {
     pub duration: Option<f64>,
     #[arg(long)]
     pub robot: Option<PathBuf>,
-    #[arg(long, value_enum)]
-    pub law: Option<LawArg>,
+    #[arg(long)]
+    pub law: Option<String>,
     /// The transputer to run (a node name of the topology).
     #[arg(long)]
     pub node: String,
@@ -175,13 +168,14 @@ pub struct NodeArgs {
     pub paced: bool,
 }
 
-pub fn node(args: &NodeArgs) -> Result<(), CliError> {
+pub fn node(args: &NodeArgs, laws: &Laws) -> Result<(), CliError> {
     xpdcs_runtime::lifeline::exit_with_launcher();
     let (experiment, bound) = load(
         &args.topology,
         &args.config,
         args.robot.as_deref(),
-        args.law,
+        args.law.as_deref(),
+        laws,
     )?;
     let id = bound.topology.node_id(&args.node).ok_or_else(|| {
         CliError::Input(format!(
@@ -218,11 +212,12 @@ pub fn load(
     topology: &Path,
     config: &Path,
     robot: Option<&Path>,
-    law: Option<LawArg>,
+    law: Option<&str>,
+    laws: &Laws,
 ) -> Result<(Experiment, BoundTopology), CliError> {
     missing_topology_hint(topology)?;
-    let experiment = Experiment::load(config, robot, law.map(law_name))
-        .map_err(|e| CliError::Input(e.to_string()))?;
+    let experiment =
+        Experiment::load(config, robot, law, laws).map_err(|e| CliError::Input(e.to_string()))?;
     let topology = Topology::load(topology).map_err(|e| CliError::Input(e.to_string()))?;
     let names: Vec<&str> = experiment.robot.joint_names().collect();
     let bound = topology
@@ -264,15 +259,7 @@ pub fn check_duration(d: f64) -> Result<(), CliError> {
     }
 }
 
-pub fn law_name(l: LawArg) -> LawName {
-    match l {
-        LawArg::Pd => LawName::Pd,
-        LawArg::Nlct => LawName::Nlct,
-        LawArg::Anlct => LawName::Anlct,
-    }
-}
-
-pub fn run(args: &RunArgs) -> Result<(), CliError> {
+pub fn run(args: &RunArgs, laws: &Laws) -> Result<(), CliError> {
     let config = args
         .config
         .clone()
@@ -293,7 +280,13 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             STALL_TIMEOUT_S.end()
         )));
     }
-    let (experiment, bound) = load(&args.topology, &config, args.robot.as_deref(), args.law)?;
+    let (experiment, bound) = load(
+        &args.topology,
+        &config,
+        args.robot.as_deref(),
+        args.law.as_deref(),
+        laws,
+    )?;
     if let Some(out) = &args.out {
         super::check_output(
             "--out",
@@ -344,7 +337,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     if !args.json {
         eprintln!(
             "running {} on {} for {duration} s ({} cycles, {} isolation, {} pacing)...",
-            experiment.controller.kind().as_str(),
+            experiment.controller.name(),
             args.topology.display(),
             (duration * bound.topology.rate_hz).round(),
             options.isolation.as_str(),

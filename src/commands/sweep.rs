@@ -4,10 +4,10 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::Args;
+use xpdcs_control::Laws;
 use xpdcs_sweep::{Grid, Overrides, SweepOptions};
 
 use super::CliError;
-use super::check::LawArg;
 use super::progress::{Bar, with_bar};
 
 #[derive(Debug, Args)]
@@ -20,14 +20,14 @@ pub struct SweepArgs {
     /// Cells run at once, each on its own core [default: the machine's cores].
     #[arg(long, value_name = "N")]
     pub jobs: Option<usize>,
-    /// Only these laws, instead of the file's sweep.laws (e.g. pd,nlct).
+    /// Only these registered laws, instead of the file's sweep.laws (e.g. pd,nlct).
     #[arg(
         long,
         value_delimiter = ',',
         value_name = "LAWS",
         visible_alias = "laws"
     )]
-    pub law: Option<Vec<LawArg>>,
+    pub law: Option<Vec<String>>,
     /// Only these omegas (rad/s), instead of the file's sweep.omega (e.g. 2,8).
     #[arg(
         long,
@@ -48,7 +48,7 @@ pub struct SweepArgs {
 /// The most cells run at once: each is a thread holding a whole run.
 const MAX_JOBS: usize = 256;
 
-pub fn run(args: &SweepArgs) -> Result<(), CliError> {
+pub fn run(args: &SweepArgs, laws: &Laws) -> Result<(), CliError> {
     // From here a signal stops the sweep between cells instead of killing it mid-write.
     xpdcs_runtime::catch_termination();
     let omega = xpdcs_control::config::OMEGA;
@@ -68,14 +68,12 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
         )));
     }
     let overrides = Overrides {
-        laws: args
-            .law
-            .as_ref()
-            .map(|l| l.iter().map(|a| super::run::law_name(*a)).collect()),
+        laws: args.law.clone(),
         omega: args.omega.clone(),
         duration_s: args.duration,
     };
-    let grid = Grid::load(&args.config, &overrides).map_err(|e| CliError::Input(e.to_string()))?;
+    let grid =
+        Grid::load(&args.config, &overrides, laws).map_err(|e| CliError::Input(e.to_string()))?;
     let out = args
         .out
         .clone()
@@ -197,10 +195,6 @@ fn default_out(config: &std::path::Path, o: &Overrides) -> PathBuf {
         .file_stem()
         .map_or("sweep".into(), |s| s.to_string_lossy().into_owned());
     if let Some(laws) = &o.laws {
-        let laws: Vec<&str> = laws
-            .iter()
-            .map(|l| xpdcs_control::LawKind::from(*l).as_str())
-            .collect();
         name.push_str(&format!("-law-{}", laws.join("-")));
     }
     if let Some(omega) = &o.omega {

@@ -3,11 +3,12 @@
 //!
 //! ```toml
 //! [controller]
-//! law = "anlct"                                   # pd | nlct | anlct
+//! law = "anlct"                                   # pd | nlct | anlct | a registered law
 //! gains.shoulder = { kp = 2500.0, kd = 200.0 }
 //! gains.elbow = { kp = 500.0, kd = 30.0 }
 //! model = { mass_scale = 0.8 }                    # the controller's model of the arm
 //! adaptation = { gamma_m = 2.0, gamma_c = 2.0, epsilon = 5.0, initial = "zero" }
+//! params = { ki = 40.0 }                          # a user law's own keys (crate::LawParams)
 //!
 //! [reference]
 //! kind = "paper-fig5"                             # paper-fig4 | paper-fig5 | joints
@@ -23,26 +24,10 @@ use xpdcs_dynamics::nalgebra::{DMatrix, Vector3};
 use xpdcs_toml::{Bound, Spanned, span_of, unspanned};
 pub use xpdcs_toml::{ConfigError, Source};
 
-use crate::laws::{Adaptation, Controller, Gains, InitialEstimate, LawKind};
+use crate::law::Controller;
+use crate::laws::{Adaptation, Gains, InitialEstimate};
 use crate::reference::{JointReference, PaperJoints, Quintic, Reference, Sine};
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum LawName {
-    Pd,
-    Nlct,
-    Anlct,
-}
-
-impl From<LawName> for LawKind {
-    fn from(n: LawName) -> Self {
-        match n {
-            LawName::Pd => LawKind::Pd,
-            LawName::Nlct => LawKind::Nlct,
-            LawName::Anlct => LawKind::Anlct,
-        }
-    }
-}
+use crate::registry::{AdaptationSetup, LawSetup, Laws};
 
 /// A feedback gain (kp in N m/rad, kd in N m s/rad), diagonal or a gain matrix's entry.
 pub const GAIN: Bound = Bound::new(1e-6, 1e9, "", "the paper's gains are tens to thousands");
@@ -190,7 +175,8 @@ impl Default for AdaptationConfig {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerConfig {
-    pub law: LawName,
+    /// The law's registered name ([`Laws`]).
+    pub law: Spanned<String>,
     /// Diagonal gains per joint name.
     #[serde(default)]
     pub gains: BTreeMap<String, JointGains>,
@@ -201,6 +187,9 @@ pub struct ControllerConfig {
     pub model: ModelConfig,
     #[serde(default)]
     pub adaptation: AdaptationConfig,
+    /// The law's own parameters, read by its factory ([`crate::LawParams`]).
+    #[serde(default)]
+    pub params: BTreeMap<String, Spanned<toml::Value>>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -296,7 +285,8 @@ fn resolve_joint(
 }
 
 impl ControllerConfig {
-    fn gains(&self, src: &Source, robot: &Robot) -> Result<Gains, ConfigError> {
+    /// The feedback gains `[controller]` gives for `robot`: per joint name, or full matrices.
+    pub fn gains(&self, src: &Source, robot: &Robot) -> Result<Gains, ConfigError> {
         let n = robot.dof();
         match (&self.kp_matrix, &self.kd_matrix) {
             (Some(kp), Some(kd)) => {
@@ -415,56 +405,60 @@ impl ControllerConfig {
         })
     }
 
-    /// Bind to `robot`: resolve joint names, check every value, build the law.
-    pub fn build(&self, src: &Source, robot: &Robot) -> Result<Controller, ConfigError> {
+    /// Bind to `robot`: resolve joint names, check every value, build the law `law` (the
+    /// file's own where `None`) from `laws`.
+    pub fn build(
+        &self,
+        src: &Source,
+        robot: &Robot,
+        laws: &Laws,
+        law: Option<&str>,
+    ) -> Result<Controller, ConfigError> {
+        let name = law.unwrap_or(self.law.get_ref());
+        if !laws.contains(name) {
+            let span = if law.is_none() {
+                span_of(&self.law)
+            } else {
+                None
+            };
+            return Err(src.error(
+                span,
+                "controller.law",
+                format!("unknown law '{name}'"),
+                format!("this xpdcs knows: {}", laws.listed()),
+            ));
+        }
+        self.with_setup(src, robot, |setup| laws.build(name, setup, law.is_none()))?
+    }
+
+    /// Check every value of the section for `robot` and call `f` with the setup a law's
+    /// factory is given: how [`ControllerConfig::build`] builds, and how a law's own tests
+    /// build it from a config file.
+    pub fn with_setup<T>(
+        &self,
+        src: &Source,
+        robot: &Robot,
+        f: impl FnOnce(&LawSetup) -> T,
+    ) -> Result<T, ConfigError> {
         let gains = self.gains(src, robot)?;
         let model = self.model(src, robot)?;
         // Checked whatever the law: `--law anlct` or a sweep's laws may use them.
         let a = &self.adaptation;
-        let adaptation = Adaptation {
-            gamma_m: src.within("controller.adaptation.gamma_m", &a.gamma_m, &ADAPTATION)?,
-            gamma_c: src.within("controller.adaptation.gamma_c", &a.gamma_c, &ADAPTATION)?,
-            epsilon: src.within("controller.adaptation.epsilon", &a.epsilon, &ADAPTATION)?,
-            initial: match a.initial {
-                InitialName::Zero => InitialEstimate::Zero,
-                InitialName::True | InitialName::Model => InitialEstimate::Model,
+        let adaptation = AdaptationSetup {
+            adaptation: Adaptation {
+                gamma_m: src.within("controller.adaptation.gamma_m", &a.gamma_m, &ADAPTATION)?,
+                gamma_c: src.within("controller.adaptation.gamma_c", &a.gamma_c, &ADAPTATION)?,
+                epsilon: src.within("controller.adaptation.epsilon", &a.epsilon, &ADAPTATION)?,
+                initial: match a.initial {
+                    InitialName::Zero => InitialEstimate::Zero,
+                    InitialName::True | InitialName::Model => InitialEstimate::Model,
+                },
             },
+            from_true_robot: a.initial == InitialName::True,
+            form: a.form,
         };
-        Ok(match self.law {
-            LawName::Pd => Controller::pd(gains),
-            LawName::Nlct => Controller::nlct(model, gains),
-            LawName::Anlct => {
-                let estimate_model = if a.initial == InitialName::True {
-                    robot.clone()
-                } else {
-                    model
-                };
-                let planar =
-                    || Controller::anlct_planar(&estimate_model, gains.clone(), adaptation);
-                match a.form {
-                    FormName::Planar => planar().map_err(|e| {
-                        src.error(
-                            None,
-                            "controller.adaptation.form",
-                            e.to_string(),
-                            "use form = \"regressor\" (or \"auto\") for this robot",
-                        )
-                    })?,
-                    FormName::Regressor => Controller::anlct_regressor(
-                        estimate_model.clone(),
-                        gains.clone(),
-                        adaptation,
-                    ),
-                    FormName::Auto => planar().unwrap_or_else(|_| {
-                        Controller::anlct_regressor(
-                            estimate_model.clone(),
-                            gains.clone(),
-                            adaptation,
-                        )
-                    }),
-                }
-            }
-        })
+        let setup = LawSetup::new(*src, robot, &model, &gains, &adaptation, &self.params);
+        Ok(f(&setup))
     }
 }
 
@@ -604,13 +598,13 @@ pub struct ControlSetup {
 }
 
 impl ControlConfig {
-    /// Read `path` and bind it to `robot`.
-    pub fn load(path: &Path, robot: &Robot) -> Result<ControlSetup, ConfigError> {
+    /// Read `path` and bind it to `robot`, building its law from `laws`.
+    pub fn load(path: &Path, robot: &Robot, laws: &Laws) -> Result<ControlSetup, ConfigError> {
         let text = xpdcs_toml::read(path, "experiment configs ship in configs/")?;
         let src = Source { path, text: &text };
         let cfg: ControlConfig = src.parse()?;
         Ok(ControlSetup {
-            controller: cfg.controller.build(&src, robot)?,
+            controller: cfg.controller.build(&src, robot, laws, None)?,
             reference: cfg.reference.build(&src, robot)?,
         })
     }

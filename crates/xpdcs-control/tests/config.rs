@@ -4,8 +4,19 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use xpdcs_control::LawKind;
 use xpdcs_control::config::{ControlConfig, ControlSetup, Source};
+use xpdcs_control::{ANLCT, Gains, Laws, NLCT, PD};
+
+/// The gains a text's `[controller]` gives.
+fn gains_of(text: &str) -> Gains {
+    let robot = common::robot("gmf_a500.urdf");
+    let src = Source {
+        path: Path::new("test.toml"),
+        text,
+    };
+    let cfg: ControlConfig = src.parse().unwrap();
+    cfg.controller.gains(&src, &robot).unwrap()
+}
 
 fn load_text(text: &str) -> Result<ControlSetup, String> {
     let robot = common::robot("gmf_a500.urdf");
@@ -16,7 +27,7 @@ fn load_text(text: &str) -> Result<ControlSetup, String> {
     let cfg: ControlConfig = src.parse().map_err(|e| e.to_string())?;
     let controller = cfg
         .controller
-        .build(&src, &robot)
+        .build(&src, &robot, &Laws::builtin(), None)
         .map_err(|e| e.to_string())?;
     let reference = cfg
         .reference
@@ -50,7 +61,7 @@ struct Sections {
 fn shipped_configs_load() {
     let robot = common::robot("gmf_a500.urdf");
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs");
-    for (file, law) in [("fig4.toml", LawKind::Pd), ("fig5.toml", LawKind::Anlct)] {
+    for (file, law) in [("fig4.toml", PD), ("fig5.toml", ANLCT)] {
         let path = dir.join(file);
         let text = std::fs::read_to_string(&path).unwrap();
         let src = Source {
@@ -60,9 +71,9 @@ fn shipped_configs_load() {
         let sections: Sections = src.parse().unwrap_or_else(|e| panic!("{e}"));
         let controller = sections
             .controller
-            .build(&src, &robot)
+            .build(&src, &robot, &Laws::builtin(), None)
             .unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(controller.kind(), law, "{file}");
+        assert_eq!(controller.name(), law, "{file}");
         assert_eq!(sections.reference.build(&src, &robot).unwrap().dof(), 2);
     }
 }
@@ -70,9 +81,9 @@ fn shipped_configs_load() {
 #[test]
 fn a_good_config_binds_joint_names() {
     let setup = load_text(GOOD).unwrap();
-    assert_eq!(setup.controller.kind(), LawKind::Nlct);
+    assert_eq!(setup.controller.name(), NLCT);
     // Shoulder is chain index 0: its kp is 2500.
-    assert_eq!(setup.controller.gains().kp[(0, 0)], 2500.0);
+    assert_eq!(gains_of(GOOD).kp[(0, 0)], 2500.0);
     // The paper's link 1 (shoulder) follows 0.25 sin(omega t).
     let sp = setup.reference.joints[0].at(0.1);
     assert!((sp.position - 0.25 * (0.4f64).sin()).abs() < 1e-15);
@@ -163,8 +174,8 @@ kd_matrix = [[200.0, 0.0], [0.0, 30.0]]
 [reference]
 kind = "paper-fig4"
 "#;
-    let setup = load_text(text).unwrap();
-    assert!(!setup.controller.gains().is_diagonal());
+    load_text(text).unwrap();
+    assert!(!gains_of(text).is_diagonal());
 }
 
 #[test]
@@ -228,7 +239,11 @@ paper_link1 = "shoulder"
         text,
     };
     let cfg: ControlConfig = src.parse().unwrap();
-    let err = cfg.controller.build(&src, &robot).unwrap_err().to_string();
+    let err = cfg
+        .controller
+        .build(&src, &robot, &Laws::builtin(), None)
+        .unwrap_err()
+        .to_string();
     assert!(
         err.contains("not a planar revolute chain") && err.contains("regressor"),
         "{err}"
@@ -240,7 +255,10 @@ paper_link1 = "shoulder"
     };
     let cfg: ControlConfig = src.parse().unwrap();
     assert_eq!(
-        cfg.controller.build(&src, &robot).unwrap().estimate_count(),
+        cfg.controller
+            .build(&src, &robot, &Laws::builtin(), None)
+            .unwrap()
+            .estimate_count(),
         60
     );
 }

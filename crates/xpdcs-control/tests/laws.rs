@@ -248,10 +248,10 @@ fn nlct_closed_form_equals_nlct_by_rnea() {
     let mut closed = Controller::nlct(scara.clone(), scara_gains());
     let mut rnea = Controller::nlct_rnea(scara, scara_gains());
     assert!(
-        closed.flops() < rnea.flops(),
+        closed.ops() < rnea.ops(),
         "{} vs {}",
-        closed.flops(),
-        rnea.flops()
+        closed.ops(),
+        rnea.ops()
     );
     let reference = Reference::paper_fig5(2, SCARA, 6.0);
     let mut sp = vec![xpdcs_control::Setpoint::default(); 2];
@@ -283,22 +283,18 @@ fn flop_counts_grow_with_the_law_and_the_robot() {
     let nlct2 = Controller::nlct(scara.clone(), scara_gains());
     let nlct6 = Controller::nlct(puma.clone(), Gains::diagonal(&[1.0; 6], &[1.0; 6]));
     let nlct2_rnea = Controller::nlct_rnea(scara.clone(), scara_gains());
-    assert!(nlct2_rnea.flops() < nlct6.flops());
+    assert!(nlct2_rnea.ops() < nlct6.ops());
     let anlct6 = Controller::anlct_regressor(
         puma,
         Gains::diagonal(&[1.0; 6], &[1.0; 6]),
         adaptation(InitialEstimate::Zero),
     );
-    assert!(
-        pd.flops() < nlct2.flops()
-            && nlct2.flops() < nlct6.flops()
-            && nlct6.flops() < anlct6.flops()
-    );
+    assert!(pd.ops() < nlct2.ops() && nlct2.ops() < nlct6.ops() && nlct6.ops() < anlct6.ops());
     // The paper ran NLCT for two joints at 800 Hz on one T800 (about 1.5 Mflop/s): our count
     // must fit the 1.25 ms period, or the model of the machine would contradict the paper.
     assert!(
-        (nlct2.flops() as f64) / 1.5e6 < 1.25e-3,
+        (nlct2.ops() as f64) / 1.5e6 < 1.25e-3,
         "{} flops",
-        nlct2.flops()
+        nlct2.ops()
     );
 }

@@ -48,6 +48,6 @@ fn control_cycles_do_not_allocate() {
             law.write_estimates(&mut estimates);
         }
         let allocated = allocations() - before;
-        assert_eq!(allocated, 0, "{:?} allocated {allocated} times", law.kind());
+        assert_eq!(allocated, 0, "{} allocated {allocated} times", law.name());
     }
 }

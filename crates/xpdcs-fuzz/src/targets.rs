@@ -124,8 +124,9 @@ fn log_seeds() -> Vec<Vec<u8>> {
         ("star-host", Some("anlct"), xpdcs_log::Encoding::Json),
     ];
     for (topology, law, log_encoding) in cases {
-        let law = law.map(|_| xpdcs_runtime::config::LawName::Anlct);
-        let Ok(experiment) = Experiment::load(&repo.join("configs/fig4.toml"), None, law) else {
+        let laws = xpdcs_control::Laws::builtin();
+        let Ok(experiment) = Experiment::load(&repo.join("configs/fig4.toml"), None, law, &laws)
+        else {
             continue;
         };
         let Some(bound) = bind(
@@ -190,7 +191,13 @@ fn experiment_for(dof: usize) -> Option<&'static Experiment> {
     (dof == 2)
         .then(|| {
             FIG4.get_or_init(|| {
-                Experiment::load(&repo().join("configs/fig4.toml"), None, None).ok()
+                Experiment::load(
+                    &repo().join("configs/fig4.toml"),
+                    None,
+                    None,
+                    &xpdcs_control::Laws::builtin(),
+                )
+                .ok()
             })
             .as_ref()
         })
@@ -238,7 +245,8 @@ pub fn exec(target: Target, input: &[u8]) -> String {
                     Err(e) => outcome(&e.message),
                     Ok(bound) => {
                         // check's model of a cycle, then a run's plan and a few cycles.
-                        let _ = bound.cycle_timing(&xpdcs_runtime::workload(experiment));
+                        let _ =
+                            bound.cycle_timing(&xpdcs_runtime::workload(&experiment.controller));
                         match xpdcs_runtime::plan(bound.clone(), experiment, 0.01, false) {
                             Err(e) => outcome(&e.to_string()),
                             Ok(_) => run_briefly(bound, experiment),
@@ -249,7 +257,13 @@ pub fn exec(target: Target, input: &[u8]) -> String {
         },
         Target::Experiment => {
             let path = repo().join("configs/fuzz.toml");
-            match Experiment::parse(&path, text.into_owned(), None, None) {
+            match Experiment::parse(
+                &path,
+                text.into_owned(),
+                None,
+                None,
+                &xpdcs_control::Laws::builtin(),
+            ) {
                 Err(e) => outcome(&e.message),
                 Ok(experiment) => {
                     let topology = match experiment.robot.dof() {

@@ -20,9 +20,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
-pub use xpdcs_control::config::LawName;
 use xpdcs_control::config::{ControllerConfig, ReferenceConfig};
-use xpdcs_control::{Controller, Reference};
+use xpdcs_control::{Controller, LawSetup, Laws, Reference};
 use xpdcs_dynamics::Robot;
 use xpdcs_dynamics::nalgebra::Vector3;
 use xpdcs_plant::{ArmModel, DEFAULT_SUBSTEPS, DriveParams, Payload, PlantSettings, SensorParams};
@@ -442,14 +441,16 @@ pub fn default_robot_file(joints: usize) -> Option<&'static str> {
 
 impl Experiment {
     /// Read an experiment file; `robot_override` replaces its `robot`, `law` its
-    /// controller's law (keeping the gains: the paper compares laws at equal gains).
+    /// controller's law (keeping the gains: the paper compares laws at equal gains). Laws are
+    /// built from `laws`, which must know the file's law and `law`.
     pub fn load(
         path: &Path,
         robot_override: Option<&Path>,
-        law: Option<LawName>,
+        law: Option<&str>,
+        laws: &Laws,
     ) -> Result<Experiment, ConfigError> {
         let text = xpdcs_toml::read(path, "experiment configs ship in configs/")?;
-        Experiment::parse(path, text, robot_override, law)
+        Experiment::parse(path, text, robot_override, law, laws)
     }
 
     /// An experiment from `text`, as if read from `path` (which places its robot).
@@ -457,10 +458,11 @@ impl Experiment {
         path: &Path,
         text: String,
         robot_override: Option<&Path>,
-        law: Option<LawName>,
+        law: Option<&str>,
+        laws: &Laws,
     ) -> Result<Experiment, ConfigError> {
         let src = Source { path, text: &text };
-        let mut cfg: ExperimentConfig = src.parse().map_err(|e| {
+        let cfg: ExperimentConfig = src.parse().map_err(|e| {
             if src.has_top_level(&["node", "link", "protocol"]) {
                 src.error(
                     None,
@@ -472,9 +474,49 @@ impl Experiment {
                 e
             }
         })?;
-        if let Some(law) = law {
-            cfg.controller.law = law;
-        }
+        let (robot_path, robot) = cfg.robot(path, &src, robot_override)?;
+        let duration_s = match &cfg.duration_s {
+            Some(d) => src.within("duration_s", d, &DURATION_S)?,
+            None => 10.0,
+        };
+        Ok(Experiment {
+            source: path.to_path_buf(),
+            controller: cfg.controller.build(&src, &robot, laws, law)?,
+            reference: cfg.reference.build(&src, &robot)?,
+            plant: cfg.plant.build(&src, &robot)?,
+            safety: crate::safety::Safety::from_table(&cfg.safety, &src, &robot)?,
+            faults: crate::faults::specs(&cfg.fault, &src)?,
+            duration_s,
+            robot_path,
+            robot,
+            text,
+        })
+    }
+
+    /// Call `f` with the [`LawSetup`] that the experiment file at `path` gives its law: what
+    /// the law's factory sees in a run. For a law's own tests (e.g. to build it directly and
+    /// count its operations).
+    pub fn with_law_setup<T>(
+        path: &Path,
+        f: impl FnOnce(&LawSetup) -> T,
+    ) -> Result<T, ConfigError> {
+        let text = xpdcs_toml::read(path, "experiment configs ship in configs/")?;
+        let src = Source { path, text: &text };
+        let cfg: ExperimentConfig = src.parse()?;
+        let (_, robot) = cfg.robot(path, &src, None)?;
+        cfg.controller.with_setup(&src, &robot, f)
+    }
+}
+
+impl ExperimentConfig {
+    /// The robot file (relative to the experiment's `path`, or `robot_override`), loaded.
+    fn robot(
+        &self,
+        path: &Path,
+        src: &Source,
+        robot_override: Option<&Path>,
+    ) -> Result<(PathBuf, Robot), ConfigError> {
+        let cfg = self;
         let dir = path.parent().unwrap_or(Path::new("."));
         let robot_path = match (robot_override, &cfg.robot) {
             (Some(p), _) => p.to_path_buf(),
@@ -510,21 +552,6 @@ impl Experiment {
                 ));
             }
         }
-        let duration_s = match &cfg.duration_s {
-            Some(d) => src.within("duration_s", d, &DURATION_S)?,
-            None => 10.0,
-        };
-        Ok(Experiment {
-            source: path.to_path_buf(),
-            controller: cfg.controller.build(&src, &robot)?,
-            reference: cfg.reference.build(&src, &robot)?,
-            plant: cfg.plant.build(&src, &robot)?,
-            safety: crate::safety::Safety::from_table(&cfg.safety, &src, &robot)?,
-            faults: crate::faults::specs(&cfg.fault, &src)?,
-            duration_s,
-            robot_path,
-            robot,
-            text,
-        })
+        Ok((robot_path, robot))
     }
 }

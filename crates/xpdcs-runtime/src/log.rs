@@ -31,7 +31,7 @@ pub fn create(
         ("xpdcs_version", env!("CARGO_PKG_VERSION").to_string()),
         ("topology", topology.name.clone()),
         ("robot", robot.name.clone()),
-        ("law", experiment.controller.kind().as_str().to_string()),
+        ("law", experiment.controller.name().to_string()),
         ("isolation", options.isolation.as_str().to_string()),
         ("pacing", options.pacing.as_str().to_string()),
         ("rate_hz", topology.rate_hz.to_string()),

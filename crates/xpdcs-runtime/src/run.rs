@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::{Service, ipc, local};
-use xpdcs_control::LawKind;
+use xpdcs_control::Controller;
 use xpdcs_plant::Plant;
 use xpdcs_topology::{BoundTopology, NodeId, Workload};
 
@@ -32,13 +32,12 @@ pub struct RunOutcome {
     pub plan: Arc<Plan>,
 }
 
-/// The workload the timing model charges the controller for.
-pub fn workload(experiment: &Experiment) -> Workload {
-    let c = &experiment.controller;
-    let adaptation = c.adaptation_flops();
+/// The workload the timing model charges the controller for: its law's declared operations.
+pub fn workload(c: &Controller) -> Workload {
+    let adaptation = c.adaptation_ops();
     Workload {
         dof: c.dof(),
-        control_flops: c.flops() - adaptation,
+        control_flops: c.ops() - adaptation,
         adaptation_flops: adaptation,
         estimate_values: c.estimate_count(),
     }
@@ -52,19 +51,24 @@ pub fn plan(
     logging: bool,
 ) -> Result<Arc<Plan>, RunError> {
     let estop = experiment.safety.estop;
-    let mut plan =
-        Plan::new(topology, &workload(experiment), duration_s, estop)?.with_logging(logging);
+    let mut plan = Plan::new(
+        topology,
+        &workload(&experiment.controller),
+        duration_s,
+        estop,
+    )?
+    .with_logging(logging);
     let src = xpdcs_toml::Source {
         path: &experiment.source,
         text: &experiment.text,
     };
     plan.faults = crate::faults::resolve(&experiment.faults, &plan, &experiment.robot, &src)?;
     plan.safety = experiment.safety.clone();
-    if plan.split() && experiment.controller.kind() != LawKind::Anlct {
+    if plan.split() && !experiment.controller.splits() {
         return Err(RunError::input(format!(
-            "{}: a split controller's adaptation node runs ANLCT's update, but this run's law is {}: use --law anlct",
+            "{}: a split controller's adaptation node runs its law's adaptation, but this run's law {} adapts nothing: use --law anlct",
             plan.topology.topology.source.display(),
-            experiment.controller.kind().as_str()
+            experiment.controller.name()
         )));
     }
     // The drives' stiffness against the integration step: known only with the topology's rate.

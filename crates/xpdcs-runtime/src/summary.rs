@@ -501,7 +501,7 @@ impl Summary {
         Summary {
             topology: plan.topology.topology.name.clone(),
             robot: p.experiment.robot.name.clone(),
-            law: p.experiment.controller.kind().as_str().into(),
+            law: p.experiment.controller.name().into(),
             isolation: p.options.isolation.as_str().into(),
             pacing: p.options.pacing.as_str().into(),
             duration_s,

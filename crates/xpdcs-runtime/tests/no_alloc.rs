@@ -6,8 +6,8 @@
 
 use std::path::PathBuf;
 
+use xpdcs_control::{ANLCT, Laws, NLCT, PD};
 use xpdcs_plant::ArmModel;
-use xpdcs_runtime::config::LawName;
 use xpdcs_runtime::{Experiment, IsolationMode, Pacing, RunOptions};
 use xpdcs_testkit::{
     CountingAllocator, allocations, allocations_not_of_excluded_size, exclude_size,
@@ -21,9 +21,15 @@ static GLOBAL: CountingAllocator = CountingAllocator;
 const ICEORYX2_SAMPLE_RC: usize = 48;
 
 /// Allocations of a run: all, and all but iceoryx2's per-sample ones.
-fn allocations_of_a_run(seconds: f64, law: LawName) -> (usize, usize) {
+fn allocations_of_a_run(seconds: f64, law: &str) -> (usize, usize) {
     let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let mut e = Experiment::load(&repo.join("configs/fig4.toml"), None, Some(law)).unwrap();
+    let mut e = Experiment::load(
+        &repo.join("configs/fig4.toml"),
+        None,
+        Some(law),
+        &Laws::builtin(),
+    )
+    .unwrap();
     e.plant.model = ArmModel::Analytic;
     let t = Topology::load(&repo.join("topologies/star-host.toml")).unwrap();
     let names: Vec<&str> = e.robot.joint_names().collect();
@@ -58,7 +64,7 @@ fn allocations_of_a_run(seconds: f64, law: LawName) -> (usize, usize) {
 /// (Sampling every allocation of steady-state cycles found only iceoryx2's.)
 #[test]
 fn cycles_do_not_allocate() {
-    for law in [LawName::Pd, LawName::Nlct, LawName::Anlct] {
+    for law in [PD, NLCT, ANLCT] {
         let (_, ours_short) = allocations_of_a_run(0.5, law);
         let (_, ours_long) = allocations_of_a_run(20.0, law);
         let extra_cycles = 15_600;

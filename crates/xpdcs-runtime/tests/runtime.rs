@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use xpdcs_runtime::config::LawName;
+use xpdcs_control::{ANLCT, Laws, NLCT, PD};
 use xpdcs_runtime::{Experiment, IsolationMode, Pacing, RunOptions, RunOutcome};
 use xpdcs_topology::Topology;
 
@@ -14,8 +14,14 @@ fn repo(path: &str) -> PathBuf {
         .join(path)
 }
 
-fn experiment(law: LawName) -> Experiment {
-    Experiment::load(&repo("configs/fig4.toml"), None, Some(law)).unwrap_or_else(|e| panic!("{e}"))
+fn experiment(law: &str) -> Experiment {
+    Experiment::load(
+        &repo("configs/fig4.toml"),
+        None,
+        Some(law),
+        &Laws::builtin(),
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn options(isolation: IsolationMode, duration_s: f64) -> RunOptions {
@@ -98,7 +104,7 @@ fn bits(v: &[f64]) -> Vec<u64> {
 
 #[test]
 fn trajectories_are_bit_identical_across_modes_and_repeats() {
-    let e = experiment(LawName::Anlct);
+    let e = experiment(ANLCT);
     let a = run("star-host", &e, IsolationMode::Inline, 2.0);
     let b = run("star-host", &e, IsolationMode::Inline, 2.0);
     let c = run("star-host", &e, IsolationMode::Thread, 2.0);
@@ -133,7 +139,7 @@ fn the_emulation_repeats_the_static_model_where_its_cycle_fits() {
             continue; // the experiment's arm has two joints
         }
         let split = t.adaptation().is_some();
-        let e = experiment(if split { LawName::Anlct } else { LawName::Nlct });
+        let e = experiment(if split { ANLCT } else { NLCT });
         let out = run_file(&path, &e, options(IsolationMode::Inline, 0.25));
         let s = &out.summary;
         if !s.predicted_fits {
@@ -175,7 +181,7 @@ fn the_emulation_repeats_the_static_model_where_its_cycle_fits() {
 
 #[test]
 fn topologies_and_link_rates_change_the_trajectory() {
-    let e = experiment(LawName::Nlct);
+    let e = experiment(NLCT);
     let star = run("star", &e, IsolationMode::Inline, 4.0);
     let chain = run("chain", &e, IsolationMode::Inline, 4.0);
     assert_ne!(
@@ -216,7 +222,7 @@ fn topologies_and_link_rates_change_the_trajectory() {
 
 #[test]
 fn every_message_arrives_and_is_counted() {
-    let e = experiment(LawName::Nlct);
+    let e = experiment(NLCT);
     let out = run("chain", &e, IsolationMode::Inline, 1.0);
     for c in &out.summary.channels {
         assert!(
@@ -247,7 +253,7 @@ fn every_message_arrives_and_is_counted() {
 /// `latest` drops what is stale.
 #[test]
 fn an_overloaded_controller_falls_behind_as_its_protocol_says() {
-    let e = experiment(LawName::Nlct);
+    let e = experiment(NLCT);
     let overloaded = |channel: &str| {
         let path = variant(
             "star",
@@ -292,7 +298,7 @@ fn an_overloaded_controller_falls_behind_as_its_protocol_says() {
 
 #[test]
 fn an_overloaded_sync_network_is_identical_in_every_mode() {
-    let e = experiment(LawName::Nlct);
+    let e = experiment(NLCT);
     let path = variant(
         "chain",
         "chain-20k",
@@ -329,7 +335,7 @@ fn an_overloaded_sync_network_is_identical_in_every_mode() {
 
 #[test]
 fn a_deadlock_is_detected_and_its_cycle_named() {
-    let e = experiment(LawName::Nlct);
+    let e = experiment(NLCT);
     for mode in [IsolationMode::Inline, IsolationMode::Thread] {
         let out = run("chain-seq-deadlock", &e, mode, 10.0);
         let d = out.summary.deadlock.expect("the network deadlocks");
@@ -359,7 +365,7 @@ fn a_deadlock_is_detected_and_its_cycle_named() {
 
 #[test]
 fn concurrent_runs_do_not_see_each_other() {
-    let e = experiment(LawName::Pd);
+    let e = experiment(PD);
     let results: Vec<Vec<u64>> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..4)
             .map(|i| {
@@ -381,7 +387,7 @@ fn concurrent_runs_do_not_see_each_other() {
 
 #[test]
 fn realtime_pacing_reports_jitter_and_overruns() {
-    let e = experiment(LawName::Nlct);
+    let e = experiment(NLCT);
     let out = run_file(
         &repo("topologies/star.toml"),
         &e,
@@ -408,7 +414,7 @@ fn realtime_pacing_reports_jitter_and_overruns() {
 /// A run removes its root directory and leaves nothing under its prefix in /dev/shm.
 #[test]
 fn a_run_leaves_no_files_behind() {
-    let e = experiment(LawName::Pd);
+    let e = experiment(PD);
     let out = run("star", &e, IsolationMode::Thread, 0.2);
     assert!(
         !out.isolation.root.exists(),
@@ -433,7 +439,7 @@ fn a_run_leaves_no_files_behind() {
 /// is refused before anything runs.
 #[test]
 fn the_split_controller_runs_anlct_and_refuses_other_laws() {
-    let e = experiment(LawName::Anlct);
+    let e = experiment(ANLCT);
     let star = run("star", &e, IsolationMode::Inline, 1.0);
     let split = run("split-controller", &e, IsolationMode::Inline, 1.0);
     let thread = run("split-controller", &e, IsolationMode::Thread, 1.0);
@@ -459,7 +465,7 @@ fn the_split_controller_runs_anlct_and_refuses_other_laws() {
         let (a, b) = (star.summary.joints[j].rms, split.summary.joints[j].rms);
         assert!((a - b).abs() < 0.01 * a, "joint {j}: star {a}, split {b}");
     }
-    let pd = experiment(LawName::Pd);
+    let pd = experiment(PD);
     let t = Topology::load(&repo("topologies/split-controller.toml")).unwrap();
     let names: Vec<&str> = pd.robot.joint_names().collect();
     let err = xpdcs_runtime::run(
@@ -476,7 +482,7 @@ fn the_split_controller_runs_anlct_and_refuses_other_laws() {
 
 #[test]
 fn a_run_without_a_sample_is_refused() {
-    let e = experiment(LawName::Pd);
+    let e = experiment(PD);
     let t = Topology::load(&repo("topologies/star.toml")).unwrap();
     let names: Vec<&str> = e.robot.joint_names().collect();
     let err = xpdcs_runtime::run(
@@ -512,7 +518,7 @@ fn a_route_longer_than_a_message_records_is_refused() {
     text.push_str(&format!("[[link]]\na = \"{previous}\"\nb = \"act1:0\"\n"));
     let path = std::env::temp_dir().join(format!("xpdcs-long-{}.toml", std::process::id()));
     std::fs::write(&path, text).unwrap();
-    let e = experiment(LawName::Pd);
+    let e = experiment(PD);
     let t = Topology::load(&path).unwrap();
     std::fs::remove_file(&path).ok();
     let names: Vec<&str> = e.robot.joint_names().collect();
@@ -567,8 +573,9 @@ fn a_nine_joint_arm_runs_and_logs_every_estimate() {
             "[[reference.joint]]\nname = \"j{j}\"\nsines = [{{ amplitude = 0.1, omega = 2.0 }}]\n"
         ));
     }
-    let experiment = Experiment::parse(&dir.join("nine.toml"), config, None, None)
-        .unwrap_or_else(|e| panic!("{e}"));
+    let experiment =
+        Experiment::parse(&dir.join("nine.toml"), config, None, None, &Laws::builtin())
+            .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(experiment.controller.estimate_count(), 90);
     // ctrl has four links: three routers of three actuators each (modern CPUs, so that
     // the regressor law fits a fast period).

@@ -2,7 +2,7 @@
 //!
 //! ```toml
 //! [sweep]
-//! laws = ["pd", "nlct", "anlct"]                 # default: the file's controller.law
+//! laws = ["pd", "nlct", "anlct"]                 # registered laws; default: the file's controller.law
 //! omega = [2.0, 4.0, 6.0, 8.0]                   # eq. 14-15 (reference.kind = "paper-fig5")
 //! duration_s = [300.0]                           # default: the file's duration_s
 //! topologies = ["../topologies/star.toml"]       # relative to this file (the default)
@@ -22,7 +22,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
-use xpdcs_control::config::LawName;
+use xpdcs_control::Laws;
 use xpdcs_runtime::Experiment;
 use xpdcs_toml::{ConfigError, Source, Spanned, span_of};
 use xpdcs_topology::{BoundTopology, Topology};
@@ -37,7 +37,7 @@ struct SweepFile {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SweepTable {
-    laws: Option<Vec<LawName>>,
+    laws: Option<Vec<Spanned<String>>>,
     omega: Option<Spanned<Vec<f64>>>,
     duration_s: Option<Spanned<Vec<f64>>>,
     topologies: Option<Vec<Spanned<String>>>,
@@ -84,7 +84,8 @@ fn written_text(path: &Path) -> Result<String, ConfigError> {
 /// One experiment of the grid, bound to its topology and ready to run.
 #[derive(Debug, Clone)]
 pub struct Cell {
-    pub law: LawName,
+    /// The law's registered name.
+    pub law: String,
     pub omega: Option<f64>,
     pub duration_s: f64,
     /// The topology file's stem ("star").
@@ -101,8 +102,8 @@ pub struct Cell {
 }
 
 impl Cell {
-    pub fn law_name(&self) -> &'static str {
-        law_str(self.law)
+    pub fn law_name(&self) -> &str {
+        &self.law
     }
 
     /// "anlct omega=8 star 400Hz sync fanuc-elbow 300s", naming only what is set.
@@ -137,7 +138,7 @@ pub struct Grid {
 /// What the command line may override.
 #[derive(Debug, Clone, Default)]
 pub struct Overrides {
-    pub laws: Option<Vec<LawName>>,
+    pub laws: Option<Vec<String>>,
     pub omega: Option<Vec<f64>>,
     pub duration_s: Option<f64>,
 }
@@ -170,9 +171,10 @@ fn merge(base: &mut toml::Table, over: &toml::Table) {
 impl Grid {
     /// Read `path`'s experiment and `[sweep]`, and build and bind every cell (so a bad
     /// cell is reported before anything runs).
-    pub fn load(path: &Path, overrides: &Overrides) -> Result<Grid, ConfigError> {
+    /// Laws are built from `laws`, which must know every law the grid names.
+    pub fn load(path: &Path, overrides: &Overrides, registry: &Laws) -> Result<Grid, ConfigError> {
         // The file as written must be a valid experiment: its errors keep their lines.
-        let base = Experiment::load(path, None, None)?;
+        let base = Experiment::load(path, None, None, registry)?;
         let src = Source {
             path,
             text: &base.text,
@@ -180,19 +182,31 @@ impl Grid {
         let sweep = src.parse::<SweepFile>()?.sweep;
         let table: toml::Table = toml::from_str(&base.text).expect("parsed above");
         let dir = path.parent().unwrap_or(Path::new("."));
+        let file_law = base.controller.name().to_string();
         let laws = match (
             overrides.laws.clone(),
-            sweep.as_ref().and_then(|s| s.laws.clone()),
+            sweep.as_ref().and_then(|s| s.laws.as_ref()),
         ) {
-            (Some(l), _) | (None, Some(l)) => l,
-            (None, None) => vec![law_of(&table)],
+            (Some(l), _) => l,
+            (None, Some(l)) => {
+                if let Some(unknown) = l.iter().find(|n| !registry.contains(n.get_ref())) {
+                    return Err(src.error(
+                        span_of(unknown),
+                        "sweep.laws",
+                        format!("unknown law '{}'", unknown.get_ref()),
+                        format!("this xpdcs knows: {}", registry.listed()),
+                    ));
+                }
+                l.iter().map(|n| n.get_ref().clone()).collect()
+            }
+            (None, None) => vec![file_law.clone()],
         };
         if laws.is_empty() {
             return Err(plain(
                 path,
                 "sweep.laws",
                 "names no law".into(),
-                "list one or more of \"pd\", \"nlct\", \"anlct\"",
+                &format!("list one or more of: {}", registry.listed()),
             ));
         }
         let omega_span = sweep
@@ -444,11 +458,11 @@ impl Grid {
                                 r.insert("omega".into(), w.into());
                             }
                             let text = toml::to_string(&doc).expect("a TOML table serializes");
-                            for &law in &laws {
+                            for law in &laws {
                                 let where_ = format!(
                                     "{} (sweep cell: law {}{}{}{})",
                                     path.display(),
-                                    law_str(law),
+                                    law,
                                     omega.map_or(String::new(), |w| format!(", omega {w}")),
                                     Some(edit.label())
                                         .filter(|l| !l.is_empty())
@@ -460,8 +474,11 @@ impl Grid {
                                 );
                                 // Overrides are merged into a regenerated document, so its
                                 // positions would mislead: the error names the cell instead.
+                                // The file's own law checks its params (a variant may set
+                                // them); another law ignores what it does not read.
+                                let replaced = (*law != file_law).then_some(law.as_str());
                                 let experiment =
-                                    Experiment::parse(path, text.clone(), None, Some(law))
+                                    Experiment::parse(path, text.clone(), None, replaced, registry)
                                         .map_err(|e| ConfigError {
                                             file: PathBuf::from(&where_),
                                             position: None,
@@ -495,7 +512,7 @@ impl Grid {
                                     xpdcs_topology::time::seconds(predicted.busy_until_ns)
                                 });
                                 cells.push(Cell {
-                                    law,
+                                    law: law.clone(),
                                     omega,
                                     duration_s,
                                     topology: stem.clone(),
@@ -519,25 +536,5 @@ impl Grid {
             link0,
             link1,
         })
-    }
-}
-
-fn law_str(law: LawName) -> &'static str {
-    match law {
-        LawName::Pd => "pd",
-        LawName::Nlct => "nlct",
-        LawName::Anlct => "anlct",
-    }
-}
-
-fn law_of(table: &toml::Table) -> LawName {
-    match table
-        .get("controller")
-        .and_then(|c| c.get("law"))
-        .and_then(toml::Value::as_str)
-    {
-        Some("nlct") => LawName::Nlct,
-        Some("anlct") => LawName::Anlct,
-        _ => LawName::Pd,
     }
 }

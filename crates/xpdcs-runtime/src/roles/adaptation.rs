@@ -81,7 +81,7 @@ impl Adaptation {
                     },
                     &mut self.tau,
                 );
-                let ns = core.cpu_model.compute_ns(self.law.adaptation_flops());
+                let ns = core.cpu_model.compute_ns(self.law.adaptation_ops());
                 core.compute(Priority::Low, ns, RoleJob::Adapt)
             }
             Callback::Cpu(RoleJob::Adapt) => {

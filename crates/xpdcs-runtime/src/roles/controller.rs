@@ -33,7 +33,7 @@
 use std::collections::VecDeque;
 
 use iceoryx2::prelude::Service;
-use xpdcs_control::{ControlInput, Controller, LawKind, Reference, Setpoint};
+use xpdcs_control::{ControlInput, Controller, Reference, Setpoint};
 use xpdcs_topology::cpu::Priority;
 use xpdcs_topology::{Channel, Exchange};
 
@@ -106,10 +106,10 @@ impl Control {
         let mut law = law.clone();
         let split = plan.split();
         if split {
-            if law.kind() != LawKind::Anlct {
+            if !law.splits() {
                 return Err(RunError::input(format!(
-                    "a split controller's adaptation node runs ANLCT's update, but this run's law is {}: use --law anlct",
-                    law.kind().as_str()
+                    "a split controller's adaptation node runs its law's adaptation, but this run's law {} adapts nothing: use --law anlct",
+                    law.name()
                 )));
             }
             // Its estimates come from the adaptation node.

@@ -16,7 +16,7 @@ pub const MAX_URDF_BYTES: u64 = 32 << 20;
 /// run on the star.
 pub const MAX_LOG_BYTES: u64 = 4 << 30;
 
-/// Why a file could not be read, as a sentence to follow "cannot read <file>: ".
+/// Why a file could not be read, as a sentence to follow `"cannot read <file>: "`.
 pub fn read(path: &Path, max_bytes: u64) -> Result<Vec<u8>, String> {
     let meta = std::fs::metadata(path).map_err(|e| format!("cannot read the file: {e}"))?;
     if !meta.is_file() {

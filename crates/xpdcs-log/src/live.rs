@@ -6,7 +6,7 @@
 //! offer `foxglove.websocket.v1` (Lichtblick before its 2025-12 release, the ws-protocol
 //! libraries), although Foxglove states the two are one protocol. This one accepts both.
 //!
-//! The logger thread hands each message it has encoded for the file to [`Live::publish`],
+//! The logger thread hands each message it has encoded for the file to `Live::publish`,
 //! which copies it into every viewer's bounded queue and drops it for a viewer whose queue is
 //! full: neither the run nor the log ever waits for a viewer. Each viewer has a thread that
 //! sends what it subscribed to. Once-only topics (the URDF, `/tf_static`) are kept and sent to

@@ -72,7 +72,7 @@ pub struct Plan {
     pub end_ns: Ns,
     /// The static model of one cycle (`xpdcs check`): the prediction the run is compared to.
     pub predicted: CycleTiming,
-    /// lookahead[a][b]: the least virtual time between an event at LP `a` and its earliest
+    /// `lookahead[a][b]`: the least virtual time between an event at LP `a` and its earliest
     /// effect at LP `b`, over any chain of messages (a cycle through `a` for a == b).
     pub lookahead: Vec<Vec<Ns>>,
     /// The run is logged: destinations report every message, the controller its estimates.

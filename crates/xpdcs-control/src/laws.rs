@@ -97,9 +97,10 @@ impl Gains {
 pub fn feedback<S: Real>(kp: &[S], kd: &[S], diagonal: bool, e: &[S], de: &[S], tau: &mut [S]) {
     let n = tau.len();
     if diagonal {
-        for i in 0..n {
-            let d = i * n + i;
-            tau[i] -= kd[d] * de[i] + kp[d] * e[i];
+        // The diagonal is every (n + 1)th entry; iterators spare the bounds checks.
+        let diagonal = kp.iter().step_by(n + 1).zip(kd.iter().step_by(n + 1));
+        for (((t, (&p, &d)), &e), &de) in tau.iter_mut().zip(diagonal).zip(e).zip(de) {
+            *t -= d * de + p * e;
         }
     } else {
         for i in 0..n {

@@ -425,7 +425,7 @@ impl ControllerConfig {
                 span,
                 "controller.law",
                 format!("unknown law '{name}'"),
-                format!("this xpdcs knows: {}", laws.listed()),
+                laws.unknown_hint(),
             ));
         }
         self.with_setup(src, robot, |setup| laws.build(name, setup, law.is_none()))?

@@ -406,6 +406,15 @@ impl Laws {
         self.names().collect::<Vec<_>>().join(", ")
     }
 
+    /// The hint of an error naming an unknown law: the laws this build knows, and where
+    /// others come from.
+    pub fn unknown_hint(&self) -> String {
+        format!(
+            "this xpdcs knows: {} (a law of your own runs through your binary: xpdcs::App::new().law(\"name\", ..))",
+            self.listed()
+        )
+    }
+
     /// Whether a law goes by `name`.
     pub fn contains(&self, name: &str) -> bool {
         self.names().any(|n| n == name)
@@ -425,11 +434,7 @@ impl Laws {
             .iter()
             .find(|(n, _)| n == name)
             .ok_or_else(|| {
-                setup.error(
-                    "law",
-                    format!("unknown law '{name}'"),
-                    format!("this xpdcs knows: {}", self.listed()),
-                )
+                setup.error("law", format!("unknown law '{name}'"), self.unknown_hint())
             })?;
         let law = build(setup)?;
         if check_params {

@@ -194,7 +194,7 @@ impl Grid {
                         span_of(unknown),
                         "sweep.laws",
                         format!("unknown law '{}'", unknown.get_ref()),
-                        format!("this xpdcs knows: {}", registry.listed()),
+                        registry.unknown_hint(),
                     ));
                 }
                 l.iter().map(|n| n.get_ref().clone()).collect()

@@ -120,6 +120,13 @@ pub fn main(laws: &Laws) -> ExitCode {
         Command::Export(args) => commands::export::run(&args),
         Command::Recover(args) => commands::recover::run(&args),
     };
+    // Output that could not be written is a failed command, even if its work succeeded.
+    let result = result.and_then(|()| match commands::stdout_error() {
+        Some(e) => Err(commands::CliError::Run(format!(
+            "cannot write standard output: {e}"
+        ))),
+        None => Ok(()),
+    });
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {

@@ -477,3 +477,161 @@ fn crafted(rate_hz: &str) -> Vec<u8> {
     }
     out.into_inner()
 }
+
+/// A fresh directory of this test's own.
+fn fresh_dir(name: &str) -> PathBuf {
+    let dir = temp(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn run_in(dir: &Path, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_xpdcs"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap()
+}
+
+/// A sweep writes into its own or an earlier sweep's directory, whatever `--out`'s spelling,
+/// and never removes a file it did not write; a killed sweep's staging directory goes.
+#[test]
+fn a_sweep_never_removes_what_it_did_not_write() {
+    let dir = fresh_dir("sweep-out");
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/fig4.toml");
+    let config = config.to_str().unwrap();
+    let sweep =
+        |cwd: &Path, out: &str| run_in(cwd, &["sweep", config, "--duration", "0.05", "--out", out]);
+    let first = sweep(&dir, "res");
+    assert!(first.status.success(), "{}", stderr(&first));
+    let res = dir.join("res");
+    std::fs::write(res.join("notes.txt"), "mine").unwrap();
+    // A sweep killed there left its staging directory (its pid is gone).
+    let abandoned = dir.join(".res.partial-4194304999");
+    std::fs::create_dir_all(&abandoned).unwrap();
+    for (cwd, out) in [(&res, "."), (&res, "../res"), (&dir, "res/")] {
+        let again = sweep(cwd, out);
+        assert!(again.status.success(), "{out}: {}", stderr(&again));
+        assert_eq!(
+            std::fs::read_to_string(res.join("notes.txt")).unwrap(),
+            "mine",
+            "{out}"
+        );
+        assert!(res.join("results.csv").is_file(), "{out}");
+    }
+    assert!(
+        !abandoned.exists(),
+        "a killed sweep's staging directory is left"
+    );
+    // A directory of the user's that holds no sweep's results is refused, and left as it was.
+    let mine = dir.join("mine");
+    std::fs::create_dir_all(&mine).unwrap();
+    std::fs::write(mine.join("results.md"), "my notes").unwrap();
+    let refused = sweep(&dir, "mine");
+    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
+    assert!(
+        stderr(&refused).contains("holds no sweep's results"),
+        "{}",
+        stderr(&refused)
+    );
+    assert_eq!(
+        std::fs::read_to_string(mine.join("results.md")).unwrap(),
+        "my notes"
+    );
+    let root = sweep(&dir, "/");
+    assert_eq!(root.status.code(), Some(2), "{}", stderr(&root));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Export and run replace only files that xpdcs wrote, and never their input.
+#[test]
+fn export_and_run_never_replace_an_input_or_a_file_xpdcs_did_not_write() {
+    let dir = fresh_dir("export-out");
+    let log = dir.join("joint_states.csv");
+    std::fs::write(&log, star_log(&dir.join("log.mcap"), "0.05")).unwrap();
+    let before = std::fs::read(&log).unwrap();
+    let export = |csv: &Path| {
+        xpdcs(&[
+            "export",
+            log.to_str().unwrap(),
+            "--csv",
+            csv.to_str().unwrap(),
+        ])
+    };
+    // The input's own directory, where its CSV would take its name.
+    let into_input = export(&dir);
+    assert_eq!(into_input.status.code(), Some(2), "{}", stderr(&into_input));
+    assert!(
+        stderr(&into_input).contains("is an input of this export"),
+        "{}",
+        stderr(&into_input)
+    );
+    assert_eq!(std::fs::read(&log).unwrap(), before);
+    // A file of the user's with an export's name.
+    let theirs = dir.join("theirs");
+    std::fs::create_dir_all(&theirs).unwrap();
+    std::fs::write(theirs.join("tf.csv"), "mine").unwrap();
+    let refused = export(&theirs);
+    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
+    assert!(
+        stderr(&refused).contains("xpdcs did not write it"),
+        "{}",
+        stderr(&refused)
+    );
+    assert_eq!(
+        std::fs::read_to_string(theirs.join("tf.csv")).unwrap(),
+        "mine"
+    );
+    // Its own earlier export is replaced.
+    let ours = dir.join("ours");
+    for _ in 0..2 {
+        let out = export(&ours);
+        assert!(out.status.success(), "{}", stderr(&out));
+    }
+    // run --out: a file that is not an xpdcs log stays.
+    let not_a_log = dir.join("notes.mcap");
+    std::fs::write(&not_a_log, "mine").unwrap();
+    let run = xpdcs(&[
+        "run",
+        "topologies/star.toml",
+        "--duration",
+        "0.05",
+        "--out",
+        not_a_log.to_str().unwrap(),
+    ]);
+    assert_eq!(run.status.code(), Some(2), "{}", stderr(&run));
+    assert_eq!(std::fs::read_to_string(&not_a_log).unwrap(), "mine");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A reader that closes its end early (`xpdcs check | head`) ends no command with a panic.
+#[test]
+fn a_closed_pipe_is_no_panic() {
+    use std::io::Read;
+    let cases: &[&[&str]] = &[
+        &["check", "topologies/star.toml"],
+        &["model", "configs/robots/puma560.urdf"],
+        &["run", "topologies/star.toml", "--duration", "0.2"],
+    ];
+    for args in cases {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_xpdcs"))
+            .args(*args)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let status = child.wait().unwrap();
+        let mut err = String::new();
+        child
+            .stderr
+            .take()
+            .unwrap()
+            .read_to_string(&mut err)
+            .unwrap();
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert_eq!(status.code(), Some(0), "{args:?}: {err}");
+    }
+}

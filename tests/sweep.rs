@@ -123,10 +123,16 @@ fn a_short_sweep_writes_its_table_and_figures() {
         sweep(&dir.join("b"), "1"),
         "a sweep depends on nothing but its file"
     );
-    // A sweep replaces its output directory whole: nothing of an earlier one stays.
+    // Nothing of an earlier sweep stays (its manifest lists what it wrote), and nothing
+    // that no sweep wrote goes.
     std::fs::write(dir.join("b/stale.svg"), "from an earlier sweep").unwrap();
+    let manifest = dir.join("b/.xpdcs-files");
+    let listed = std::fs::read_to_string(&manifest).unwrap();
+    std::fs::write(&manifest, format!("{listed}stale.svg\n")).unwrap();
+    std::fs::write(dir.join("b/notes.txt"), "the user's").unwrap();
     sweep(&dir.join("b"), "2");
     assert!(!dir.join("b/stale.svg").exists());
+    assert!(dir.join("b/notes.txt").exists());
     // A directory that holds no sweep's results is the user's: refused before any cell runs.
     std::fs::create_dir_all(dir.join("mine")).unwrap();
     std::fs::write(dir.join("mine/notes.txt"), "keep me").unwrap();

@@ -161,9 +161,9 @@ fn print(
 ) -> Result<(), CliError> {
     let timing = bound.cycle_timing(work);
     if args.json {
-        println!("{}", to_json(bound, robot, law, work, &timing));
+        outln!("{}", to_json(bound, robot, law, work, &timing));
     } else {
-        print!("{}", to_text(bound, robot, law, work, &timing));
+        out!("{}", to_text(bound, robot, law, work, &timing));
     }
     Ok(())
 }

@@ -6,14 +6,16 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::CliError;
+use super::output::{self, Manifest, Writer};
 
 #[derive(Debug, Args)]
 pub struct ExportArgs {
     /// A log written by `xpdcs run --out`.
     pub log: PathBuf,
-    /// Write one CSV per topic into this directory (created if missing; files of the same
-    /// name are replaced): one row per message, `time_s` (virtual time, s) first, then the
-    /// message's fields flattened (`joints.0.position`).
+    /// Write one CSV per topic into this directory (created if missing; a file of the same
+    /// name is replaced only if an earlier export wrote it, as its `.xpdcs-files` lists):
+    /// one row per message, `time_s` (virtual time, s) first, then the message's fields
+    /// flattened (`joints.0.position`).
     #[arg(long, value_name = "DIR")]
     pub csv: PathBuf,
     /// Only these topics (e.g. /joint_states,/tf) [default: every topic].
@@ -30,8 +32,33 @@ pub fn run(args: &ExportArgs) -> Result<(), CliError> {
     }
     let bytes =
         xpdcs_files::read(&args.log, xpdcs_files::MAX_LOG_BYTES).map_err(CliError::Input)?;
-    let exported = xpdcs_log::export::to_csv(&bytes, &args.csv, args.topics.as_deref())
-        .map_err(|e| CliError::Input(format!("{}: {e}", args.log.display())))?;
+    let writer = Writer {
+        command: "export",
+        flag: "--csv",
+        inputs: &[&args.log],
+    };
+    let mut manifest = Manifest::of(&args.csv);
+    let mut refused = None;
+    let mut approve = |name: &str| match output::may_write_in(&writer, &args.csv, &manifest, name) {
+        Ok(_) => Ok(()),
+        Err(e) => {
+            let message = e.to_string();
+            refused = Some(e);
+            Err(message)
+        }
+    };
+    let exported =
+        xpdcs_log::export::to_csv(&bytes, &args.csv, args.topics.as_deref(), &mut approve);
+    if let Some(e) = refused {
+        return Err(e);
+    }
+    let exported = exported.map_err(|e| CliError::Input(format!("{}: {e}", args.log.display())))?;
+    for e in &exported {
+        if let Some(name) = e.file.file_name().and_then(|n| n.to_str()) {
+            manifest.add(name);
+        }
+    }
+    manifest.save(&args.csv).map_err(CliError::Run)?;
     for e in &exported {
         eprintln!(
             "wrote {} ({} rows, {} columns)",

@@ -1,8 +1,23 @@
 //! One module per subcommand; each returns a [`CliError`] that knows its exit code.
 
+/// `print!` to standard output that a closed pipe does not crash ([`stdout`]).
+macro_rules! out {
+    ($($t:tt)*) => {
+        $crate::commands::stdout(format_args!($($t)*))
+    };
+}
+
+/// `println!` to standard output that a closed pipe does not crash ([`stdout`]).
+macro_rules! outln {
+    ($($t:tt)*) => {
+        $crate::commands::stdout(format_args!("{}\n", format_args!($($t)*)))
+    };
+}
+
 pub mod check;
 pub mod export;
 pub mod model;
+pub mod output;
 pub mod progress;
 pub mod recover;
 pub mod report;
@@ -10,7 +25,6 @@ pub mod run;
 pub mod sweep;
 
 use std::fmt;
-use std::path::Path;
 
 /// A failure to report to the user: bad input exits 2 (like clap's usage errors), a failure
 /// while running exits 1.
@@ -45,41 +59,28 @@ impl From<xpdcs_dynamics::UrdfError> for CliError {
     }
 }
 
-/// Refuse an output path that cannot take a file, or that names one of the run's inputs
-/// (which the finished output would replace).
-pub fn check_output(flag: &str, out: &Path, inputs: &[&Path]) -> Result<(), CliError> {
-    let bad = |what: String| CliError::Input(format!("{flag} {}: {what}", out.display()));
-    if out.as_os_str().is_empty() || out.file_name().is_none() {
-        return Err(bad("names no file; give a path such as run.mcap".into()));
+/// Why standard output could not be written, other than a closed pipe: the command then
+/// fails, since its output was lost.
+static STDOUT_ERROR: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+
+/// Write to standard output. A reader that has closed its end (`xpdcs check | head`) has
+/// what it wanted: the rest is dropped quietly. Any other failure is kept for
+/// [`stdout_error`].
+pub fn stdout(text: fmt::Arguments) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_fmt(text).and_then(|()| out.flush()) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {}
+        Err(e) => {
+            let _ = STDOUT_ERROR.set(e.to_string());
+        }
     }
-    if let Ok(meta) = std::fs::metadata(out)
-        && !meta.is_file()
-    {
-        return Err(bad(
-            "exists and is not a regular file; name a new or existing .mcap file".into(),
-        ));
-    }
-    let parent = match out.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    if !parent.is_dir() {
-        return Err(bad(format!(
-            "its directory {} does not exist; create it first",
-            parent.display()
-        )));
-    }
-    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => false,
-    };
-    if let Some(input) = inputs.iter().find(|i| same(out, i)) {
-        return Err(bad(format!(
-            "is an input of this run ({}); writing the log would replace it: choose another file",
-            input.display()
-        )));
-    }
-    Ok(())
+}
+
+/// The first failure to write standard output, if any.
+pub fn stdout_error() -> Option<String> {
+    STDOUT_ERROR.get().cloned()
 }
 
 /// A comma-separated joint vector on the command line (`--q 0.1,-0.2`).

@@ -114,9 +114,9 @@ pub fn run(args: &ModelArgs) -> Result<(), CliError> {
         )));
     }
     if args.json {
-        println!("{}", to_json(&robot, &eval, args.gravity == OnOff::On));
+        outln!("{}", to_json(&robot, &eval, args.gravity == OnOff::On));
     } else {
-        print!("{}", to_text(&robot, &eval, args.gravity == OnOff::On));
+        out!("{}", to_text(&robot, &eval, args.gravity == OnOff::On));
     }
     Ok(())
 }

@@ -16,7 +16,12 @@ pub struct RecoverArgs {
 }
 
 pub fn run(args: &RecoverArgs) -> Result<(), CliError> {
-    super::check_output("-o", &args.out, &[&args.log])?;
+    let writer = super::output::Writer {
+        command: "recovery",
+        flag: "-o",
+        inputs: &[&args.log],
+    };
+    super::output::file(&writer, &args.out)?;
     let bytes =
         xpdcs_files::read(&args.log, xpdcs_files::MAX_LOG_BYTES).map_err(CliError::Input)?;
     let r = xpdcs_log::recover::recover(&bytes, &args.out)

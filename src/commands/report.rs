@@ -26,12 +26,12 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
     let summary = xpdcs_runtime::report::summarize(&args.log)
         .map_err(|e| CliError::Input(format!("{}: {e}", args.log.display())))?;
     if args.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&summary).expect("a summary serializes")
         );
     } else {
-        print!("{}", summary.to_text());
+        out!("{}", summary.to_text());
     }
     if let Some(dir) = &args.plot {
         for file in plot(&args.log, dir)? {

@@ -288,11 +288,13 @@ pub fn run(args: &RunArgs, laws: &Laws) -> Result<(), CliError> {
         laws,
     )?;
     if let Some(out) = &args.out {
-        super::check_output(
-            "--out",
-            out,
-            &[&args.topology, &config, &experiment.robot_path],
-        )?;
+        let inputs = [args.topology.as_path(), &config, &experiment.robot_path];
+        let writer = super::output::Writer {
+            command: "run",
+            flag: "--out",
+            inputs: &inputs,
+        };
+        super::output::file(&writer, out)?;
     }
     let log_selection = xpdcs_log::selection::Selection::new(
         args.log_topics.as_deref(),
@@ -372,18 +374,18 @@ pub fn run(args: &RunArgs, laws: &Laws) -> Result<(), CliError> {
                     "outcome": xpdcs_runtime::Outcome::of_error(&e).as_str(),
                     "message": e.to_string(),
                 });
-                println!("{failed:#}");
+                outln!("{failed:#}");
             }
             return Err(run_error(e));
         }
     };
     if args.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&outcome.summary).expect("a summary serializes")
         );
     } else {
-        print!("{}", outcome.summary.to_text());
+        out!("{}", outcome.summary.to_text());
     }
     // A deadlock is the run's result, and a failure of the network: exit 1. A safe stop is
     // the monitor doing its job: the run completed, and the summary says so.

@@ -289,7 +289,8 @@ pub fn exec(target: Target, input: &[u8]) -> String {
             // Every reader of logs on the same bytes: report, export and recover.
             let scratch =
                 std::env::temp_dir().join(format!("xpdcs-fuzz-log-{}", std::process::id()));
-            let exported = xpdcs_log::export::to_csv(input, &scratch.join("csv"), None);
+            let exported =
+                xpdcs_log::export::to_csv(input, &scratch.join("csv"), None, &mut |_| Ok(()));
             let _ = std::fs::create_dir_all(&scratch);
             let recovered = xpdcs_log::recover::recover(input, &scratch.join("fixed.mcap"));
             let _ = std::fs::remove_dir_all(&scratch);

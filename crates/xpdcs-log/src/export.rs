@@ -86,11 +86,14 @@ type Columns = BTreeMap<String, (Vec<String>, HashMap<String, usize>, u64)>;
 
 /// Write one CSV per topic of the log `bytes` into `dir` (created if missing), only
 /// `topics` if given. Two passes: the first finds each topic's columns (a message may
-/// lack a field another has: its cell is empty), the second writes the rows.
+/// lack a field another has: its cell is empty), the second writes the rows. `approve`
+/// sees every file name before any file is created, and may refuse it. Each file is written
+/// beside its place and renamed into it when whole.
 pub fn to_csv(
     bytes: &[u8],
     dir: &Path,
     topics: Option<&[String]>,
+    approve: &mut dyn FnMut(&str) -> Result<(), String>,
 ) -> Result<Vec<Exported>, String> {
     crate::check::check(bytes).map_err(|e| e.to_string())?;
     let mut columns: Columns = BTreeMap::new();
@@ -119,9 +122,8 @@ pub fn to_csv(
         ));
     }
     let keep = |topic: &str| topics.is_none_or(|t| t.iter().any(|w| w == topic));
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let mut files: HashMap<String, (std::io::BufWriter<std::fs::File>, PathBuf)> = HashMap::new();
     let mut taken: std::collections::HashSet<String> = std::collections::HashSet::new();
+    let mut planned = Vec::new();
     for (topic, (names, _, _)) in columns.iter().filter(|(t, _)| keep(t)) {
         // Two topics may map to one name ("/a/b" and "/a_b"): the later gets a number.
         let mut name = file_name(topic);
@@ -131,7 +133,13 @@ pub fn to_csv(
             name = format!("{stem}_{n}.csv");
             n += 1;
         }
-        let path = dir.join(name);
+        approve(&name)?;
+        planned.push((topic, names, name));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let mut files: HashMap<String, (std::io::BufWriter<std::fs::File>, PathBuf)> = HashMap::new();
+    for (topic, names, name) in planned {
+        let path = dir.join(format!(".{name}.partial-{}", std::process::id()));
         let file = std::fs::File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
         let mut out = std::io::BufWriter::new(file);
         let header: Vec<String> = names.iter().map(|n| field(n)).collect();
@@ -165,9 +173,18 @@ pub fn to_csv(
         .map_err(|e| format!("{}: {e}", path.display()))?;
     }
     let mut exported = Vec::new();
-    for (topic, (mut out, path)) in files {
+    for (topic, (mut out, partial)) in files {
         out.flush()
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+            .map_err(|e| format!("{}: {e}", partial.display()))?;
+        let name = partial
+            .file_name()
+            .and_then(|n| n.to_str())
+            .and_then(|n| n.strip_prefix('.'))
+            .and_then(|n| n.rsplit_once(".partial-"))
+            .map(|(n, _)| n.to_string())
+            .expect("named above");
+        let path = dir.join(name);
+        std::fs::rename(&partial, &path).map_err(|e| format!("{}: {e}", path.display()))?;
         let (names, _, rows) = &columns[&topic];
         exported.push(Exported {
             topic,

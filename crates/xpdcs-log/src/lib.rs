@@ -38,6 +38,31 @@ pub const EPOCH_NS: u64 = 946_684_800_000_000_000;
 /// Records buffered between the run and the logger: 4 simulated seconds at 800 Hz.
 const QUEUE: usize = 3200;
 
+/// The MCAP header's `library` of every log xpdcs writes (`run --out`, `recover`): how a
+/// later command knows a file at its output path is one it may replace.
+pub const LIBRARY: &str = concat!("xpdcs ", env!("CARGO_PKG_VERSION"));
+
+/// Whether `path` is an MCAP file whose header names xpdcs as its writer (reads at most its
+/// first 4 KiB).
+pub fn written_by_xpdcs(path: &std::path::Path) -> bool {
+    use std::io::Read;
+    let mut head = Vec::new();
+    let read = std::fs::File::open(path).and_then(|f| f.take(4096).read_to_end(&mut head));
+    if read.is_err() || !head.starts_with(mcap::MAGIC) {
+        return false;
+    }
+    // Header record: opcode 0x01, u64 length, then profile and library as u32-prefixed strings.
+    let rest = &head[mcap::MAGIC.len()..];
+    let string_at = |at: usize| -> Option<(&[u8], usize)> {
+        let len = u32::from_le_bytes(rest.get(at..at + 4)?.try_into().ok()?) as usize;
+        Some((rest.get(at + 4..at + 4 + len)?, at + 4 + len))
+    };
+    rest.first() == Some(&0x01)
+        && string_at(9)
+            .and_then(|(_, next)| string_at(next))
+            .is_some_and(|(library, _)| library.starts_with(b"xpdcs "))
+}
+
 /// A frame of the robot for `/tf`: its parent, and its pose in the parent as a function of
 /// the joint positions, computed by the caller's kinematics.
 pub type Kinematics = Box<dyn FnMut(&[f64], &mut Vec<FrameTransform>) + Send>;

@@ -62,6 +62,7 @@ pub fn recover(bytes: &[u8], out: &Path) -> Result<Recovered, String> {
 
 fn write(readable: &[u8], file: BufWriter<File>) -> Result<Recovered, String> {
     let mut writer = mcap::WriteOptions::new()
+        .library(crate::LIBRARY)
         .compression(Some(mcap::Compression::Zstd))
         .create(file)
         .map_err(|e| e.to_string())?;

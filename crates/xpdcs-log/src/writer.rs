@@ -131,6 +131,7 @@ impl Writer {
             .open(&partial)
             .map_err(|e| error(path, format!("cannot create the log: {e}")))?;
         let mut mcap = mcap::WriteOptions::new()
+            .library(crate::LIBRARY)
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(mcap::WriteOptions::DEFAULT_CHUNK_SIZE))
             .create(BufWriter::new(file))

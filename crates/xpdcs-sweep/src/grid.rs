@@ -169,6 +169,19 @@ fn merge(base: &mut toml::Table, over: &toml::Table) {
 }
 
 impl Grid {
+    /// The files the grid was read from: its experiment file, topologies and robots.
+    pub fn inputs(&self) -> Vec<PathBuf> {
+        let mut inputs = vec![self.source.clone()];
+        for c in &self.cells {
+            for p in [&c.bound.topology.source, &c.experiment.robot_path] {
+                if !inputs.contains(p) {
+                    inputs.push(p.clone());
+                }
+            }
+        }
+        inputs
+    }
+
     /// Read `path`'s experiment and `[sweep]`, and build and bind every cell (so a bad
     /// cell is reported before anything runs).
     /// Laws are built from `laws`, which must know every law the grid names.

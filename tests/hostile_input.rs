@@ -635,3 +635,74 @@ fn a_closed_pipe_is_no_panic() {
         assert_eq!(status.code(), Some(0), "{args:?}: {err}");
     }
 }
+
+/// Whether process `pid` catches signal number `signo` (its /proc status's SigCgt mask).
+fn catches(pid: u32, signo: u32) -> bool {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("SigCgt:"))
+        .and_then(|mask| u64::from_str_radix(mask.trim(), 16).ok())
+        .is_some_and(|mask| mask & (1 << (signo - 1)) != 0)
+}
+
+/// SIGINT, SIGTERM and SIGHUP at any moment of a run, from the first instant it can catch
+/// them (before it has read its files), end it with exit 1 and the signal named, a finished
+/// log and no shared memory left.
+#[test]
+fn a_signal_at_any_moment_leaves_a_finished_log() {
+    // (signal, its number, isolation, ms after the run catches it)
+    for (signal, signo, isolation, after_ms) in [
+        ("HUP", 1, "inline", 0),
+        ("TERM", 15, "thread", 0),
+        ("HUP", 1, "thread", 20),
+        ("INT", 2, "process", 0),
+        ("TERM", 15, "process", 300),
+    ] {
+        let log = temp(&format!("signal-{signal}-{isolation}-{after_ms}.mcap"));
+        let child = std::process::Command::new(env!("CARGO_BIN_EXE_xpdcs"))
+            .args(["run", "topologies/star.toml", "--duration", "60"])
+            .args(["--isolation", isolation, "--out"])
+            .arg(&log)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let pid = child.id();
+        let started = Instant::now();
+        while !catches(pid, signo) {
+            assert!(
+                started.elapsed() < Duration::from_secs(10),
+                "the run never caught SIG{signal}"
+            );
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        std::thread::sleep(Duration::from_millis(after_ms));
+        let sent = std::process::Command::new("kill")
+            .args([&format!("-{signal}"), &pid.to_string()])
+            .status()
+            .unwrap();
+        assert!(sent.success());
+        let out = child.wait_with_output().unwrap();
+        let case = format!("{signal} {after_ms} ms after it is caught, {isolation}");
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(1), "{case}: {err}");
+        assert!(err.contains("interrupted by a signal"), "{case}: {err}");
+        assert!(!err.contains("iceoryx2"), "{case}: {err}");
+        // Finished: a summary section, every record readable.
+        read_log(&log);
+        // Runs name their shared memory with a prefix that starts with the launcher's pid.
+        let prefix = format!("x{pid}_");
+        let left: Vec<String> = std::fs::read_dir("/dev/shm")
+            .map(|d| {
+                d.flatten()
+                    .map(|e| e.file_name().to_string_lossy().into_owned())
+                    .filter(|n| n.starts_with(&prefix))
+                    .collect()
+            })
+            .unwrap_or_default();
+        assert!(left.is_empty(), "{case}: {left:?}");
+        std::fs::remove_file(&log).unwrap();
+    }
+}

@@ -260,6 +260,8 @@ pub fn check_duration(d: f64) -> Result<(), CliError> {
 }
 
 pub fn run(args: &RunArgs, laws: &Laws) -> Result<(), CliError> {
+    // Before anything is created: a signal from here on ends the run with its log finished.
+    xpdcs_runtime::catch_termination();
     let config = args
         .config
         .clone()

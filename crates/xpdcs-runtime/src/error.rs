@@ -14,7 +14,7 @@ pub enum ErrorKind {
     Transport,
     /// The log could not be written.
     Log,
-    /// SIGINT or SIGTERM.
+    /// SIGINT, SIGTERM or SIGHUP.
     Interrupted,
     /// An actor stopped answering.
     Stalled,
@@ -38,6 +38,14 @@ impl RunError {
 
     pub fn input(message: impl Into<String>) -> Self {
         RunError::new(ErrorKind::Input, message)
+    }
+
+    /// A signal ended the run (its log is finished as the actors stop).
+    pub fn interrupted() -> Self {
+        RunError::new(
+            ErrorKind::Interrupted,
+            "interrupted by a signal; the run stopped and its log was finished",
+        )
     }
 
     pub fn actor(message: impl Into<String>) -> Self {

@@ -125,7 +125,11 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
         }
     }
     if cycles == 0 {
-        return Err("no /joint_states messages: is this an xpdcs run log?".to_string());
+        // The metadata was an xpdcs run's: its run ended before its first sample.
+        return Err(
+            "no /joint_states messages: the run ended before its first sample (a signal at its start?), so there is nothing to report"
+                .to_string(),
+        );
     }
     // A killed run's log, recovered, has its cycles but not the end-of-run records: its
     // summary is partial, what only the end knows left empty.

@@ -147,6 +147,14 @@ pub fn run_planned(
         },
     };
     isolation.remove();
+    // A signal while the actors start or stop breaks whatever it interrupts (a service's
+    // creation, a send to a transputer that already stopped): it is the signal that ended
+    // the run, and the message says so.
+    let result = result.map_err(|e| match e.kind {
+        ErrorKind::Interrupted | ErrorKind::Input => e,
+        _ if crate::transport::termination_requested() => RunError::interrupted(),
+        _ => e,
+    });
     // On an error the logger is dropped here, which finishes the file.
     let finished = result?;
     let mut summary = Summary::new(Parts {

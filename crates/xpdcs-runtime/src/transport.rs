@@ -279,20 +279,29 @@ impl<S: Service> Ports<S> {
         })
     }
 
-    /// Sleep until a wake-up arrives or `timeout` passes.
+    /// Sleep until a wake-up arrives, `timeout` passes or a signal interrupts the sleep
+    /// (callers look at [`termination_requested`] after every wait).
     pub fn wait(&self, timeout: Duration) -> Result<(), RunError> {
-        self.listener
-            .timed_wait(|_| {}, timeout)
-            .map_err(|e| RunError::transport("wait", e))?;
-        Ok(())
+        match self.listener.timed_wait(|_| {}, timeout) {
+            Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(()),
+            Err(e) => Err(RunError::transport("wait", e)),
+        }
     }
 }
 
-/// Once SIGINT or SIGTERM arrived, every later call says so: iceoryx2's handler reports a
-/// signal to one reader only, and a sweep's runs and its runner all need to know.
+/// Once SIGINT, SIGTERM or SIGHUP arrived, every later call says so: iceoryx2's handler
+/// reports a signal to one reader only, and a sweep's runs and its runner all need to know.
 static TERMINATION: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
-/// Whether SIGINT or SIGTERM arrived since [`catch_termination`] or a node took them over.
+/// SIGINT, SIGTERM and SIGHUP (the terminal or ssh session closed) latch [`TERMINATION`] in
+/// the handler itself (one atomic store), so that no other reader of iceoryx2's last signal
+/// can take one away before a run looks.
+fn on_termination(_: iceoryx2_bb_posix::signal::FetchableSignal) {
+    TERMINATION.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Whether SIGINT, SIGTERM or SIGHUP arrived since [`catch_termination`] or a node took
+/// them over.
 pub fn termination_requested() -> bool {
     use std::sync::atomic::Ordering;
     if TERMINATION.load(Ordering::Relaxed) {
@@ -305,10 +314,24 @@ pub fn termination_requested() -> bool {
     arrived
 }
 
-/// Take over SIGINT and SIGTERM now, before any run starts (a sweep between its cells):
-/// from here on they set [`termination_requested`] instead of killing the process.
+/// Take over SIGINT, SIGTERM and SIGHUP now, before a run or sweep creates anything: from
+/// here on they set [`termination_requested`] instead of killing the process, so its log is
+/// finished and its shared memory removed.
 pub fn catch_termination() {
+    use iceoryx2_bb_posix::signal::{FetchableSignal, SignalHandler};
+    static HANDLERS: std::sync::Once = std::sync::Once::new();
     let _ = termination_requested();
+    HANDLERS.call_once(|| {
+        let signals = vec![
+            FetchableSignal::Interrupt,
+            FetchableSignal::Terminate,
+            FetchableSignal::Hangup,
+        ];
+        // The guard would restore the defaults on drop: they stay caught for the process.
+        if let Ok(guard) = SignalHandler::register_multiple_signals(&signals, &on_termination) {
+            std::mem::forget(guard);
+        }
+    });
 }
 
 fn wake_name(actor: &str) -> String {

@@ -225,10 +225,7 @@ impl<S: Service> Network for WireNetwork<'_, S> {
             }
             if !any {
                 if crate::transport::termination_requested() {
-                    return Err(RunError::new(
-                        ErrorKind::Interrupted,
-                        "interrupted by a signal; the run stopped and its log was finished",
-                    ));
+                    return Err(RunError::interrupted());
                 }
                 (self.supervise)()?;
                 if since.elapsed() > self.stall {

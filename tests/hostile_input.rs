@@ -167,6 +167,16 @@ const BAD_CONFIGS: &[(&str, &str, &str)] = &[
         "-1 is out of range: allowed 0 to 100000 periods",
     ),
     (
+        "safety_state_timeout_below_a_period.toml",
+        ":26:25: safety.state_timeout_periods",
+        "0.01 is out of range: allowed 1 to 100000 periods",
+    ),
+    (
+        "safety_watchdog_below_a_period.toml",
+        ":25:20: safety.watchdog_periods",
+        "1e-9 is less than a period",
+    ),
+    (
         "sensor_counts_1e-300.toml",
         ":21:36: plant.sensors.elbow.counts_per_rev",
         "1e-300 counts per revolution is less than one count",

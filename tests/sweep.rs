@@ -295,6 +295,20 @@ fn sweep_files_with_mistakes_exit_2_and_say_what_to_fix() {
             &["sweep.duration_s", "-1 is out of range", ":10:"][..],
         ),
         (
+            "made-up-nodes.toml",
+            &[
+                "sweep:",
+                "= 281474976710656 network points, more than the 10000 cells",
+            ][..],
+        ),
+        (
+            "long-network-lists.toml",
+            &[
+                "sweep:",
+                "= 22500 network points, more than the 10000 cells",
+            ][..],
+        ),
+        (
             "unknown-cpu.toml",
             &["sweep.node.ctrl.cpu", "unknown processor 't9000'", ":10:"][..],
         ),

@@ -21,7 +21,7 @@
 
 use serde::{Deserialize, Serialize};
 use xpdcs_dynamics::Robot;
-use xpdcs_toml::{Bound, ConfigError, Source, Spanned};
+use xpdcs_toml::{Bound, ConfigError, Source, Spanned, span_of};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -70,11 +70,13 @@ pub enum MissingState {
     Skip,
 }
 
+/// At least a period: a controller that gave up on its states sooner would start cycles
+/// faster than its samples come (it ran at the timeout's rate).
 pub const STATE_TIMEOUT_PERIODS: Bound = Bound::new(
-    0.01,
+    1.0,
     1e5,
     "periods",
-    "how long from the start of its inputs the controller waits for a cycle's states",
+    "how long from the start of its inputs the controller waits for a cycle's states; at least one period",
 );
 
 pub const WATCHDOG_PERIODS: Bound = Bound::new(
@@ -197,15 +199,32 @@ impl Safety {
                 }
             })
             .collect();
+        let watchdog_periods = value(
+            "watchdog_periods",
+            &t.watchdog_periods,
+            &WATCHDOG_PERIODS,
+            0.0,
+        )?;
+        // Commands come once a period: a shorter watchdog trips on every one (and one that
+        // rounds to 0 ns would silently turn it off).
+        if watchdog_periods > 0.0
+            && watchdog_periods < 1.0
+            && let (Some(src), Some(v)) = (src, &t.watchdog_periods)
+        {
+            return Err(src.error(
+                span_of(v),
+                "safety.watchdog_periods",
+                format!(
+                    "{} is less than a period: commands come once a period, so it would trip on every one",
+                    xpdcs_toml::readable(watchdog_periods)
+                ),
+                "0 turns the watchdog off; otherwise give at least 1 period (2 to 10 is usual)",
+            ));
+        }
         Ok(Safety {
             limits,
             enforce_limits: t.limits == LimitsMode::Urdf,
-            watchdog_periods: value(
-                "watchdog_periods",
-                &t.watchdog_periods,
-                &WATCHDOG_PERIODS,
-                0.0,
-            )?,
+            watchdog_periods,
             on_watchdog: t.on_watchdog,
             missing_state: t.missing_state,
             state_timeout_periods: value(

@@ -332,7 +332,7 @@ impl Grid {
             },
             None => NetworkLists::default(),
         };
-        let edits = lists.edits(&src)?;
+        let edits = lists.edits(&src, MAX_CELLS)?;
         for (variant, spanned) in variants
             .iter()
             .flatten()

@@ -108,7 +108,13 @@ impl NetworkLists {
     /// Every value checked (with its line) and the product of the lists: one edit per
     /// network point, the rate varying slowest. A depth is crossed only with buffered
     /// channels: a sync or latest channel has none.
-    pub(crate) fn edits(&self, src: &Source) -> Result<Vec<NetworkEdit>, ConfigError> {
+    /// The network points of the lists, refused before any is built when they are more
+    /// than `limit` (the lists multiply: a few long ones make millions).
+    pub(crate) fn edits(
+        &self,
+        src: &Source,
+        limit: usize,
+    ) -> Result<Vec<NetworkEdit>, ConfigError> {
         let numbers = |list: &Option<Spanned<Vec<f64>>>,
                        key: &str,
                        bound: xpdcs_toml::Bound|
@@ -179,8 +185,6 @@ impl NetworkLists {
                 "add \"buffered\" to sweep.protocol.channel, or remove sweep.protocol.depth",
             ));
         }
-        // Each swept node's processors, as a product of their own.
-        let mut cpu_choices: Vec<Vec<(String, String)>> = vec![Vec::new()];
         for (node, lists) in &self.node {
             let key = format!("sweep.node.{node}.cpu");
             let cpus = lists.cpu.get_ref();
@@ -195,6 +199,40 @@ impl NetworkLists {
                     format!("use some of: {}", Processor::NAMES.join(", ")),
                 ));
             }
+        }
+        let depths_of = |channel: &Option<ChannelName>| match channel {
+            Some(ChannelName::Sync | ChannelName::Latest) => 1,
+            _ => depths.len(),
+        };
+        let points = [
+            rates.len(),
+            links.len(),
+            channels.iter().map(depths_of).sum(),
+            exchanges.len(),
+        ]
+        .into_iter()
+        .chain(self.node.values().map(|l| l.cpu.get_ref().len()))
+        .try_fold(1usize, |product, n| product.checked_mul(n))
+        .unwrap_or(usize::MAX);
+        if points > limit {
+            let points = if points == usize::MAX {
+                "more than 2^64".to_string()
+            } else {
+                points.to_string()
+            };
+            return Err(src.error(
+                None,
+                "sweep",
+                format!(
+                    "rate_hz x link_mbps x protocol x node cpus = {points} network points, more than the {limit} cells a sweep may have"
+                ),
+                "split the grid into several sweeps, or shorten its lists",
+            ));
+        }
+        // Each swept node's processors, as a product of their own.
+        let mut cpu_choices: Vec<Vec<(String, String)>> = vec![Vec::new()];
+        for (node, lists) in &self.node {
+            let cpus = lists.cpu.get_ref();
             cpu_choices = cpu_choices
                 .iter()
                 .flat_map(|chosen| {

@@ -79,7 +79,12 @@ fn every_message_is_a_row_of_its_topic() {
         .map(|e| e.unwrap().file_name().into_string().unwrap())
         .collect();
     files.sort();
-    assert_eq!(files, ["joint_states.csv", "tf.csv"]);
+    // The CSVs, and the manifest that lets a later export replace them.
+    assert_eq!(files, [".xpdcs-files", "joint_states.csv", "tf.csv"]);
+    assert_eq!(
+        std::fs::read_to_string(some.join(".xpdcs-files")).unwrap(),
+        "joint_states.csv\ntf.csv\n"
+    );
     let run = xpdcs(&[
         "export",
         log.to_str().unwrap(),

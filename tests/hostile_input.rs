@@ -716,3 +716,106 @@ fn a_signal_at_any_moment_leaves_a_finished_log() {
         std::fs::remove_file(&log).unwrap();
     }
 }
+
+/// A change to one message's JSON.
+type Edit<'a> = &'a dyn Fn(&mut serde_json::Value);
+
+/// A JSON run log with `edit` applied to every message of `topic`, as a crafted file would.
+fn edited_log(source: &[u8], topic: &str, edit: Edit) -> Vec<u8> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    {
+        let mut w = mcap::Writer::new(&mut out).unwrap();
+        let summary = mcap::Summary::read(source).unwrap().unwrap();
+        for m in &summary.metadata_indexes {
+            let meta = mcap::read::metadata(source, m).unwrap();
+            w.write_metadata(&meta).unwrap();
+        }
+        let mut channels = std::collections::HashMap::new();
+        for message in mcap::MessageStream::new(source).unwrap() {
+            let message = message.unwrap();
+            let c = &message.channel;
+            let id = *channels.entry(c.id).or_insert_with(|| {
+                let s = c.schema.as_ref().unwrap();
+                let schema = w.add_schema(&s.name, &s.encoding, &s.data).unwrap();
+                w.add_channel(schema, &c.topic, &c.message_encoding, &c.metadata)
+                    .unwrap()
+            });
+            let mut data = message.data.into_owned();
+            if c.topic == topic {
+                let mut v: serde_json::Value = serde_json::from_slice(&data).unwrap();
+                edit(&mut v);
+                data = serde_json::to_vec(&v).unwrap();
+            }
+            let header = mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: message.sequence,
+                log_time: message.log_time,
+                publish_time: message.publish_time,
+            };
+            w.write_to_known_channel(&header, &data).unwrap();
+        }
+        w.finish().unwrap();
+    }
+    out.into_inner()
+}
+
+/// report checks what a log says of its run for sense before it prints it: a crafted
+/// end-of-run record or sample is a named error, never a summary.
+#[test]
+fn report_prints_no_value_a_run_cannot_have() {
+    let source = temp("sense.mcap");
+    let run = xpdcs(&[
+        "run",
+        "topologies/star.toml",
+        "--duration",
+        "0.1",
+        "--log-encoding",
+        "json",
+        "--out",
+        source.to_str().unwrap(),
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let bytes = std::fs::read(&source).unwrap();
+    let cases: [(&str, &str, Edit, &str); 4] = [
+        (
+            "/run/end",
+            "slack",
+            &|v| {
+                v["slack_s"] = (-1.0).into();
+                v["predicted_fits"] = true.into();
+            },
+            "slack_s = -1 with predicted_fits = true",
+        ),
+        (
+            "/run/end",
+            "wall",
+            &|v| v["wall_s"] = (-3.0).into(),
+            "wall_s = -3",
+        ),
+        (
+            "/joint_states",
+            "late",
+            &|v| v["late_commands"] = 1e300.into(),
+            "late_commands = 1e300 is not a count",
+        ),
+        (
+            "/net/nodes",
+            "busy",
+            &|v| v["cpu_busy"] = 7.0.into(),
+            "cpu_busy = 7",
+        ),
+    ];
+    for (topic, name, edit, needle) in cases {
+        let crafted = temp(&format!("sense-{name}.mcap"));
+        std::fs::write(&crafted, edited_log(&bytes, topic, edit)).unwrap();
+        let out = xpdcs(&["report", crafted.to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(2), "{name}: {}", stderr(&out));
+        assert!(stderr(&out).contains(needle), "{name}: {}", stderr(&out));
+        assert!(out.stdout.is_empty(), "{name}: a summary was printed");
+        std::fs::remove_file(&crafted).unwrap();
+    }
+    // The log as written still reports.
+    let fine = xpdcs(&["report", source.to_str().unwrap()]);
+    assert!(fine.status.success(), "{}", stderr(&fine));
+    std::fs::remove_file(&source).unwrap();
+}

@@ -70,12 +70,22 @@ pub struct RunArgs {
     #[arg(long, value_delimiter = ',', value_name = "TOPICS", requires = "out")]
     pub log_topics: Option<Vec<String>>,
     /// Log the high-rate topics' messages of every Nth cycle only (1 to 1000000) [default: 1].
-    #[arg(long, value_name = "N", requires = "out")]
+    #[arg(
+        long,
+        value_name = "N",
+        requires = "out",
+        allow_negative_numbers = true
+    )]
     pub log_every: Option<u64>,
     /// Log /tf (a viewer draws 60 frames a second) and /anlct/params (estimates that settle
     /// over seconds) at most at this rate of virtual time, Hz; the run's rate or more keeps
     /// every sample. /joint_states always has every sample [default: 100].
-    #[arg(long, value_name = "HZ", requires = "out")]
+    #[arg(
+        long,
+        value_name = "HZ",
+        requires = "out",
+        allow_negative_numbers = true
+    )]
     pub log_thin_hz: Option<f64>,
     /// How the log's messages are encoded: protobuf (compact, typed; the default) or json
     /// (readable, with a jsonschema per channel).

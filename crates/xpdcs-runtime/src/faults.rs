@@ -323,6 +323,7 @@ pub fn resolve(
         .iter()
         .map(|s| {
             let names = |all: Vec<String>| all.join(", ");
+            let in_topology = || plan.topology.topology.source.display().to_string();
             let found = match s.kind.target_key() {
                 "link" => (0..plan.dirs.len())
                     .find(|&d| plan.dir_label(d) == s.target)
@@ -330,6 +331,7 @@ pub fn resolve(
                     .ok_or_else(|| {
                         (
                             "no link direction",
+                            in_topology(),
                             names((0..plan.dirs.len()).map(|d| plan.dir_label(d)).collect()),
                         )
                     }),
@@ -339,6 +341,7 @@ pub fn resolve(
                     .ok_or_else(|| {
                         (
                             "no node",
+                            in_topology(),
                             names((0..nodes.len()).map(|n| plan.node_name(n).into()).collect()),
                         )
                     }),
@@ -348,6 +351,7 @@ pub fn resolve(
                     .ok_or_else(|| {
                         (
                             "no joint",
+                            format!("robot '{}'", robot.name),
                             names(robot.joint_names().map(String::from).collect()),
                         )
                     }),
@@ -357,16 +361,12 @@ pub fn resolve(
                     spec: s.clone(),
                     target,
                 })
-                .map_err(|(what, choices)| {
+                .map_err(|(what, place, choices)| {
                     RunError::input(
                         src.error(
                             s.target_span.clone(),
                             format!("fault[{}].{}", s.index, s.kind.target_key()),
-                            format!(
-                                "{what} '{}' in {}",
-                                s.target,
-                                plan.topology.topology.source.display()
-                            ),
+                            format!("{what} '{}' in {place}", s.target),
                             format!("name one of: {choices}"),
                         )
                         .to_string(),

@@ -25,9 +25,9 @@ pub fn from_log_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
     // The structure first, so that the MCAP reader only ever sees a well-formed file.
     xpdcs_log::check::check(bytes).map_err(|e| e.to_string())?;
     let summary = xpdcs_log::check::contained(|| from_bytes(log, bytes)).unwrap_or_else(Err)?;
-    match summary.non_finite() {
+    match summary.non_finite().or_else(|| summary.implausible()) {
         Some(field) => Err(format!(
-            "the log yields a value that is not finite ({field}): it is damaged or not written by xpdcs"
+            "the log yields a value no run can have ({field}): it is damaged or not written by xpdcs"
         )),
         None => Ok(summary),
     }
@@ -113,8 +113,20 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
                 }
                 norms.add(&error, 1.0 / rate_hz);
                 cycles += 1;
-                late += number(&v, "late_commands")? as u64;
-                applied += number(&v, "commands_applied")? as u64;
+                // Counts of one sample: whole, non-negative, and summed without wrapping.
+                let count = |k: &str| -> Result<u64, String> {
+                    let n = number(&v, k)?;
+                    if !(n >= 0.0 && n <= names.len() as f64 && n.fract() == 0.0) {
+                        return Err(format!(
+                            "{topic}: {k} = {} is not a count of this sample's {} commands: the file is damaged or not written by xpdcs",
+                            xpdcs_toml::readable(n),
+                            names.len()
+                        ));
+                    }
+                    Ok(n as u64)
+                };
+                late = late.saturating_add(count("late_commands")?);
+                applied = applied.saturating_add(count("commands_applied")?);
                 overruns += u64::from(v["overrun"].as_bool() == Some(true));
                 jitter.push((number(&v, "release_jitter_s")? * 1e9).round().max(0.0) as u64);
             }
@@ -227,5 +239,14 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
 
 /// An end-of-run record as the summary type it was written from.
 fn record<T: serde::de::DeserializeOwned>(topic: &str, v: Value) -> Result<T, String> {
-    serde_json::from_value(v).map_err(|e| format!("{topic}: {e}"))
+    serde_json::from_value(v).map_err(|e| {
+        // A field this xpdcs writes and the file lacks: a log of an older layout.
+        if e.to_string().starts_with("missing field") {
+            format!(
+                "{topic}: {e}: this log has an older layout than this xpdcs writes; report reads its own layout, so rerun the experiment (export reads any layout's messages)"
+            )
+        } else {
+            format!("{topic}: {e}")
+        }
+    })
 }

@@ -331,6 +331,65 @@ impl Summary {
             .map(|(k, v)| format!("{k} = {v}"))
     }
 
+    /// The first of the summary's values that no run can have, though finite: a negative
+    /// time, rate, count-based share or delay, a share above 1, or a cycle said to fit its
+    /// period with a negative slack (or not to fit with a positive one). What `report`
+    /// checks of a log before it prints it.
+    pub fn implausible(&self) -> Option<String> {
+        let mut never_negative: Vec<(String, f64)> = vec![
+            ("duration_s".into(), self.duration_s),
+            ("achieved_rate_hz".into(), self.achieved_rate_hz),
+            ("wall_s".into(), self.wall_s),
+            ("realtime_factor".into(), self.realtime_factor),
+        ];
+        for j in &self.joints {
+            never_negative.push((
+                format!("joints.{}.predicted_apply_s", j.name),
+                j.predicted_apply_s,
+            ));
+            never_negative.push((
+                format!("joints.{}.apply_delay_p50_s", j.name),
+                j.apply_delay_p50_s,
+            ));
+            never_negative.push((
+                format!("joints.{}.apply_delay_max_s", j.name),
+                j.apply_delay_max_s,
+            ));
+        }
+        for c in &self.channels {
+            never_negative.push((format!("channels.{}.predicted_s", c.channel), c.predicted_s));
+            never_negative.push((
+                format!("channels.{}.emulated_max_s", c.channel),
+                c.emulated_max_s,
+            ));
+            never_negative.push((format!("channels.{}.host_max_s", c.channel), c.host_max_s));
+        }
+        let shares = self
+            .links
+            .iter()
+            .map(|l| (format!("links.{}.utilisation", l.link), l.utilisation))
+            .chain(
+                self.nodes
+                    .iter()
+                    .map(|n| (format!("nodes.{}.cpu_busy", n.name), n.cpu_busy)),
+            );
+        for (k, v) in shares {
+            if !(0.0..=1.0 + 1e-9).contains(&v) {
+                return Some(format!("{k} = {v}"));
+            }
+        }
+        if let Some((k, v)) = never_negative.into_iter().find(|(_, v)| *v < 0.0) {
+            return Some(format!("{k} = {v}"));
+        }
+        match self.slack_s {
+            Some(slack) if (slack >= 0.0) != self.predicted_fits => Some(format!(
+                "slack_s = {slack} with predicted_fits = {}",
+                self.predicted_fits
+            )),
+            _ => None,
+        }
+    }
+
     pub(crate) fn new(p: Parts) -> Summary {
         let plan = p.plan;
         let end = plan.end_ns.max(1) as f64;

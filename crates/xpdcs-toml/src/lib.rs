@@ -148,7 +148,16 @@ impl Source<'_> {
     pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, ConfigError> {
         toml::from_str(self.text).map_err(|e| {
             let message = e.message().trim().to_string();
-            let hint = if message.contains("unknown field") {
+            // Type errors carry no key of their own: the line they point at names it.
+            let mistyped = message.contains("wanted string or table")
+                || message.contains("invalid type");
+            let key = match e.span() {
+                Some(s) if mistyped => self.key_at(s.start),
+                _ => String::new(),
+            };
+            let hint = if message.contains("wanted string or table") {
+                "this key takes one of its names, as a string in quotes (docs/CONFIG.md lists each key's names)"
+            } else if message.contains("unknown field") {
                 "remove the key or correct its spelling; the expected keys are listed above"
             } else if message.contains("invalid type") {
                 "give the value the type the message names (numbers are 1.0, strings are \"..\")"
@@ -159,8 +168,28 @@ impl Source<'_> {
             } else {
                 "see the examples in configs/ and topologies/"
             };
-            self.error(e.span(), "", message, hint)
+            self.error(e.span(), key, message, hint)
         })
+    }
+
+    /// The key written on the line of byte `offset` (`a.b` of `a.b = 1`), or "" if that line
+    /// assigns none: what a parser's error is about.
+    fn key_at(&self, offset: usize) -> String {
+        let start = self.text[..offset.min(self.text.len())]
+            .rfind('\n')
+            .map_or(0, |i| i + 1);
+        let line = self.text[start..].lines().next().unwrap_or("");
+        match line.split_once('=') {
+            Some((key, _))
+                if !key.trim().is_empty()
+                    && key.trim().chars().all(|c| {
+                        c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.' | '"' | ' ')
+                    }) =>
+            {
+                key.trim().replace([' ', '"'], "")
+            }
+            _ => String::new(),
+        }
     }
 
     /// `value` checked against `bound`, as a located error naming the allowed range.

@@ -480,7 +480,7 @@ const MALFORMED: &[(&str, &str, Option<usize>, &str)] = &[
     ),
     (
         "wrong_type.toml",
-        "",
+        "rate_hz",
         Some(4),
         "invalid type: string \"fast\"",
     ),

@@ -45,7 +45,7 @@
 //! }
 //! ```
 //!
-//! `examples/pid-gravity` in the repository is a whole user crate, with a tutorial.
+//! The repository's `examples/` holds a whole user crate built this way, with a tutorial.
 
 #![warn(missing_docs)]
 

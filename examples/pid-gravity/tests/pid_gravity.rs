@@ -210,6 +210,23 @@ fn bad_parameters_are_located_errors_that_exit_2() {
 }
 
 #[test]
+fn a_fixture_with_a_negative_integral_gain_is_refused_where_it_is_written() {
+    let out = pid_gravity(&[
+        "run",
+        TOPOLOGY,
+        "--config",
+        "tests/fixtures/negative-ki.toml",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("tests/fixtures/negative-ki.toml:15:6: controller.params.ki.waist: -7050 is out of range: allowed 0 to 1e6 N m/(rad s)"),
+        "{err}"
+    );
+    assert!(err.contains("hint: 0 turns the integral off"), "{err}");
+}
+
+#[test]
 fn the_declared_count_is_what_a_counting_scalar_counts() {
     let law = pid_gravity_for_config();
     let mut counted: PidGravity<Counted> = law.to_scalar();

@@ -30,6 +30,17 @@ fn once(e: &Experiment, isolation: IsolationMode, seconds: f64) -> xpdcs_runtime
         .summary
 }
 
+/// The figure 4 experiment with NLCT, the law every bench here runs.
+fn fig4_nlct() -> Experiment {
+    Experiment::load(
+        &repo("configs/fig4.toml"),
+        None,
+        Some(NLCT),
+        &Laws::builtin(),
+    )
+    .unwrap()
+}
+
 fn runtime(c: &mut Criterion) {
     let mut group = c.benchmark_group("star_nlct_1s");
     group.sample_size(10);
@@ -37,13 +48,7 @@ fn runtime(c: &mut Criterion) {
         ("rapier", ArmModel::Rapier),
         ("analytic", ArmModel::Analytic),
     ] {
-        let mut e = Experiment::load(
-            &repo("configs/fig4.toml"),
-            None,
-            Some(NLCT),
-            &Laws::builtin(),
-        )
-        .unwrap();
+        let mut e = fig4_nlct();
         e.plant.model = model;
         for (mode, isolation) in [
             ("inline", IsolationMode::Inline),
@@ -73,13 +78,7 @@ fn runtime(c: &mut Criterion) {
     group.finish();
     // Logging: the same 10 s run without a log and with one in each encoding, interleaved so
     // that the machine's drift falls on all three alike.
-    let mut e = Experiment::load(
-        &repo("configs/fig4.toml"),
-        None,
-        Some(NLCT),
-        &Laws::builtin(),
-    )
-    .unwrap();
+    let mut e = fig4_nlct();
     e.plant.model = ArmModel::Rapier;
     let log = std::env::temp_dir().join(format!("xpdcs-bench-{}.mcap", std::process::id()));
     let t = Topology::load(&repo("topologies/star.toml")).unwrap();

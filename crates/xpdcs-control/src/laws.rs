@@ -181,7 +181,8 @@ impl Tracking {
     }
 }
 
-/// PD, eq. 2: tau = -Kd (qd - qd_d) - Kp (q - q_d).
+/// PD, eq. 2: tau = -Kd (qd - qd_d) - Kp (q - q_d). NLCT and ANLCT are PD with a
+/// feedforward added: they hold one for their feedback.
 #[derive(Debug, Clone)]
 pub struct Pd {
     gains: Gains,
@@ -196,6 +197,12 @@ impl Pd {
             gains,
         }
     }
+
+    /// tau -= Kd e' + Kp e, with this cycle's errors (measured first).
+    fn feed_back(&self, tau: &mut [f64]) {
+        self.gains
+            .subtract_feedback(&self.tracking.e, &self.tracking.de, tau);
+    }
 }
 
 impl ControlLaw for Pd {
@@ -206,8 +213,7 @@ impl ControlLaw for Pd {
     fn update(&mut self, input: &ControlInput, tau: &mut [f64]) {
         self.tracking.measure(input);
         tau.fill(0.0);
-        self.gains
-            .subtract_feedback(&self.tracking.e, &self.tracking.de, tau);
+        self.feed_back(tau);
     }
 
     fn ops(&self) -> u64 {
@@ -231,8 +237,7 @@ enum InverseDynamics {
 #[derive(Debug, Clone)]
 pub struct Nlct {
     dynamics: InverseDynamics,
-    gains: Gains,
-    tracking: Tracking,
+    pd: Pd,
 }
 
 impl Nlct {
@@ -274,28 +279,26 @@ impl Nlct {
     fn with(dynamics: InverseDynamics, gains: Gains) -> Self {
         Nlct {
             dynamics,
-            tracking: Tracking::new(gains.dof()),
-            gains,
+            pd: Pd::new(gains),
         }
     }
 }
 
 impl ControlLaw for Nlct {
     fn dof(&self) -> usize {
-        self.gains.dof()
+        self.pd.dof()
     }
 
     fn update(&mut self, input: &ControlInput, tau: &mut [f64]) {
-        self.tracking.measure(input);
-        let qdd_d = &self.tracking.qdd_d;
+        self.pd.tracking.measure(input);
+        let qdd_d = &self.pd.tracking.qdd_d;
         match &mut self.dynamics {
             InverseDynamics::Planar(planar) => planar.feedforward(input.q, input.qd, qdd_d, tau),
             InverseDynamics::Rnea { model, ws } => {
                 model.rnea(ws, input.q, input.qd, qdd_d, Gravity::On, tau)
             }
         }
-        self.gains
-            .subtract_feedback(&self.tracking.e, &self.tracking.de, tau);
+        self.pd.feed_back(tau);
     }
 
     fn ops(&self) -> u64 {
@@ -303,7 +306,7 @@ impl ControlLaw for Nlct {
             InverseDynamics::Planar(planar) => planar.flops(false),
             InverseDynamics::Rnea { model, .. } => cost::rnea(model.dof()),
         };
-        self.tracking.ops() + law + self.gains.ops()
+        law + self.pd.ops()
     }
 }
 
@@ -333,8 +336,7 @@ pub struct Anlct {
     /// Adapts each cycle unless frozen (a split controller's control node takes its
     /// estimates from its adaptation node instead).
     adapting: bool,
-    gains: Gains,
-    tracking: Tracking,
+    pd: Pd,
     signal: Vec<f64>,
 }
 
@@ -369,9 +371,8 @@ impl Anlct {
             form,
             adaptation,
             adapting: true,
-            tracking: Tracking::new(n),
+            pd: Pd::new(gains),
             signal: vec![0.0; n],
-            gains,
         }
     }
 
@@ -379,7 +380,7 @@ impl Anlct {
     /// uses the estimates of this sample.
     fn feedforward_and_adapt(&mut self, input: &ControlInput, tau: &mut [f64]) {
         let n = tau.len();
-        let Tracking { qd_d, qdd_d, .. } = &self.tracking;
+        let Tracking { qd_d, qdd_d, .. } = &self.pd.tracking;
         match &mut self.form {
             Factorization::Planar(planar) => {
                 planar.feedforward(input.q, input.qd, qdd_d, tau);
@@ -419,18 +420,17 @@ impl Anlct {
 
 impl ControlLaw for Anlct {
     fn dof(&self) -> usize {
-        self.gains.dof()
+        self.pd.dof()
     }
 
     fn update(&mut self, input: &ControlInput, tau: &mut [f64]) {
-        self.tracking.measure(input);
-        let Tracking { e, de, .. } = &self.tracking;
+        self.pd.tracking.measure(input);
+        let Tracking { e, de, .. } = &self.pd.tracking;
         for i in 0..e.len() {
             self.signal[i] = self.adaptation.epsilon * e[i] + de[i];
         }
         self.feedforward_and_adapt(input, tau);
-        self.gains
-            .subtract_feedback(&self.tracking.e, &self.tracking.de, tau);
+        self.pd.feed_back(tau);
     }
 
     fn ops(&self) -> u64 {
@@ -442,7 +442,7 @@ impl ControlLaw for Anlct {
                 cost::regressor(model.dof()) + 2 * n * cols + 3 * n * cols + 2 * n
             }
         };
-        self.tracking.ops() + law + self.gains.ops()
+        law + self.pd.ops()
     }
 
     /// What updates the estimates; the regressor form must evaluate the regressor there too.

@@ -84,8 +84,9 @@ pub fn run(args: &SweepArgs, laws: &Laws) -> Result<(), CliError> {
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .max(1);
     // The output directory before any cell runs: finding it unusable after an hour of cells
-    // would lose them. Cells are written to a staging directory beside it, which replaces
-    // it whole once the sweep is done: it never mixes two sweeps' files.
+    // would lose them. Cells are written to a staging directory beside it, whose files
+    // replace what an earlier sweep wrote there once the sweep is done (`replace`): it never
+    // mixes two sweeps' files, nor touches one that no sweep wrote.
     let out = resolved(&out)?;
     replaceable(&out)?;
     remove_abandoned(&out);

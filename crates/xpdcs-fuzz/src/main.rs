@@ -26,7 +26,7 @@ const CORPUS: usize = 4096;
 const USAGE: &str =
     "usage: xpdcs-fuzz [--seconds N] [--seed N] [--jobs N] [--crashes DIR] [TARGET...]
   Fuzz the URDF loader, the topology and experiment parsers and the log reader (targets:
-  urdf, topology, experiment, log; default: all) for N seconds each (default 60), N jobs at
+  urdf, topology, experiment, sweep, log; default: all) for N seconds each (default 60), N jobs at
   once (default 2). A crash's input is saved into DIR (default target/fuzz-crashes); keep
   it as a regression under tests/fixtures/fuzz/<target>/.";
 
@@ -208,6 +208,7 @@ fn worker(args: &Args, target: Target) -> ExitCode {
         }
     }
     let _ = std::fs::remove_file(&current_path);
+    xpdcs_fuzz::targets::remove_scratch();
     println!(
         "{}: {execs} execs, {crashes} crashes, {accepted} accepted (parsed, and run or read), {} distinct outcomes, {:.0} s",
         target.name(),

@@ -19,14 +19,17 @@ pub enum Target {
     Urdf,
     Topology,
     Experiment,
+    /// A sweep file: its `[sweep]` table with network dimensions, every cell built.
+    Sweep,
     Log,
 }
 
 impl Target {
-    pub const ALL: [Target; 4] = [
+    pub const ALL: [Target; 5] = [
         Target::Urdf,
         Target::Topology,
         Target::Experiment,
+        Target::Sweep,
         Target::Log,
     ];
 
@@ -35,6 +38,7 @@ impl Target {
             Target::Urdf => "urdf",
             Target::Topology => "topology",
             Target::Experiment => "experiment",
+            Target::Sweep => "sweep",
             Target::Log => "log",
         }
     }
@@ -62,6 +66,11 @@ impl Target {
             ],
             Target::Experiment => vec![
                 (repo.join("configs"), "toml"),
+                (repo.join("tests/fixtures/bad-config"), "toml"),
+            ],
+            // Written where the shipped configs are, so that their relative paths resolve.
+            Target::Sweep => vec![
+                (repo.join("configs"), "toml"),
                 (repo.join("tests/fixtures/bad-sweep"), "toml"),
             ],
             Target::Log => Vec::new(),
@@ -86,7 +95,7 @@ impl Target {
     pub fn max_bytes(self) -> u64 {
         match self {
             Target::Urdf => xpdcs_files::MAX_URDF_BYTES,
-            Target::Topology | Target::Experiment => xpdcs_files::MAX_TOML_BYTES,
+            Target::Topology | Target::Experiment | Target::Sweep => xpdcs_files::MAX_TOML_BYTES,
             Target::Log => xpdcs_files::MAX_LOG_BYTES,
         }
     }
@@ -173,7 +182,7 @@ fn run_briefly(bound: BoundTopology, experiment: &Experiment) -> String {
 }
 
 /// The outcomes of inputs that were accepted all the way (the rest are errors).
-pub const ACCEPTED: [&str; 4] = ["ran", "read", "loaded", "valid"];
+pub const ACCEPTED: [&str; 5] = ["ran", "read", "loaded", "valid", "built"];
 
 /// An error's first words: distinct ones are distinct paths through the validation.
 fn outcome(message: &str) -> String {
@@ -285,6 +294,26 @@ pub fn exec(target: Target, input: &[u8]) -> String {
                 }
             }
         }
+        Target::Sweep => {
+            // Grid::load reads a path: the input is written into a scratch copy of the
+            // repository's layout, so that the shipped configs' relative paths resolve.
+            let Some(path) = sweep_scratch() else {
+                return "no scratch directory".into();
+            };
+            if std::fs::write(path, input).is_err() {
+                return "unwritable".into();
+            }
+            let overrides = xpdcs_sweep::Overrides {
+                // Short cells: the grid is built and planned whole, never run.
+                duration_s: Some(0.01),
+                ..Default::default()
+            };
+            let grid = xpdcs_sweep::Grid::load(path, &overrides, &xpdcs_control::Laws::builtin());
+            match grid {
+                Ok(_) => "built".into(),
+                Err(e) => outcome(&e.message),
+            }
+        }
         Target::Log => {
             // Every reader of logs on the same bytes: report, export and recover.
             let scratch =
@@ -307,6 +336,34 @@ pub fn exec(target: Target, input: &[u8]) -> String {
                 ),
             }
         }
+    }
+}
+
+/// `configs/fuzz.toml` in a scratch directory whose `configs/robots` and `topologies` link to
+/// the repository's, made once a process.
+fn sweep_scratch() -> Option<&'static Path> {
+    SWEEP_SCRATCH
+        .get_or_init(|| {
+            let dir = std::env::temp_dir().join(format!("xpdcs-fuzz-sweep-{}", std::process::id()));
+            std::fs::create_dir_all(dir.join("configs")).ok()?;
+            let link = |from: &str, to: &str| {
+                let at = dir.join(to);
+                at.exists() || std::os::unix::fs::symlink(repo().join(from), at).is_ok()
+            };
+            (link("configs/robots", "configs/robots") && link("topologies", "topologies"))
+                .then(|| dir.join("configs/fuzz.toml"))
+        })
+        .as_deref()
+}
+
+static SWEEP_SCRATCH: std::sync::OnceLock<Option<PathBuf>> = std::sync::OnceLock::new();
+
+/// Remove the sweep target's scratch directory, if this process made one.
+pub fn remove_scratch() {
+    if let Some(Some(file)) = SWEEP_SCRATCH.get()
+        && let Some(dir) = file.parent().and_then(Path::parent)
+    {
+        let _ = std::fs::remove_dir_all(dir);
     }
 }
 

@@ -19,4 +19,5 @@ fn every_seed_and_every_past_crash_is_handled() {
             );
         }
     }
+    xpdcs_fuzz::targets::remove_scratch();
 }

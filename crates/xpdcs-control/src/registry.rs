@@ -345,30 +345,19 @@ impl Laws {
         }
     }
 
-    /// The paper's three laws: `pd`, `nlct` and `anlct`.
+    /// The paper's three laws: `pd`, `nlct` and `anlct`, registered as a user's law is.
     pub fn builtin() -> Self {
         let mut laws = Laws::empty();
-        let register = |laws: &mut Laws, name, build| {
-            laws.register_boxed(name, build)
-                .expect("the built-in names are valid and distinct");
-        };
-        register(
-            &mut laws,
-            PD,
-            Arc::new(|s: &LawSetup| Ok(Box::new(Pd::new(s.gains().clone())) as _)),
-        );
-        register(
-            &mut laws,
-            NLCT,
-            Arc::new(|s: &LawSetup| {
-                Ok(Box::new(Nlct::new(s.model().clone(), s.gains().clone())) as _)
+        let registered = [
+            laws.register(PD, |s: &LawSetup| Ok(Pd::new(s.gains().clone()))),
+            laws.register(NLCT, |s: &LawSetup| {
+                Ok(Nlct::new(s.model().clone(), s.gains().clone()))
             }),
-        );
-        register(
-            &mut laws,
-            ANLCT,
-            Arc::new(|s: &LawSetup| Ok(Box::new(anlct(s)?) as _)),
-        );
+            laws.register(ANLCT, anlct),
+        ];
+        for r in registered {
+            r.expect("the built-in names are valid and distinct");
+        }
         laws
     }
 

@@ -504,6 +504,18 @@ fn run_in(dir: &Path, args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// `out` was refused as bad input saying `needle`, and `kept` still holds `text`.
+fn refused_and_kept(out: &std::process::Output, needle: &str, kept: &Path, text: &str) {
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(out));
+    assert!(stderr(out).contains(needle), "{}", stderr(out));
+    assert_eq!(
+        std::fs::read_to_string(kept).unwrap(),
+        text,
+        "{}",
+        kept.display()
+    );
+}
+
 /// A sweep writes into its own or an earlier sweep's directory, whatever `--out`'s spelling,
 /// and never removes a file it did not write; a killed sweep's staging directory goes.
 #[test]
@@ -538,16 +550,11 @@ fn a_sweep_never_removes_what_it_did_not_write() {
     let mine = dir.join("mine");
     std::fs::create_dir_all(&mine).unwrap();
     std::fs::write(mine.join("results.md"), "my notes").unwrap();
-    let refused = sweep(&dir, "mine");
-    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
-    assert!(
-        stderr(&refused).contains("holds no sweep's results"),
-        "{}",
-        stderr(&refused)
-    );
-    assert_eq!(
-        std::fs::read_to_string(mine.join("results.md")).unwrap(),
-        "my notes"
+    refused_and_kept(
+        &sweep(&dir, "mine"),
+        "holds no sweep's results",
+        &mine.join("results.md"),
+        "my notes",
     );
     let root = sweep(&dir, "/");
     assert_eq!(root.status.code(), Some(2), "{}", stderr(&root));
@@ -582,16 +589,11 @@ fn export_and_run_never_replace_an_input_or_a_file_xpdcs_did_not_write() {
     let theirs = dir.join("theirs");
     std::fs::create_dir_all(&theirs).unwrap();
     std::fs::write(theirs.join("tf.csv"), "mine").unwrap();
-    let refused = export(&theirs);
-    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
-    assert!(
-        stderr(&refused).contains("xpdcs did not write it"),
-        "{}",
-        stderr(&refused)
-    );
-    assert_eq!(
-        std::fs::read_to_string(theirs.join("tf.csv")).unwrap(),
-        "mine"
+    refused_and_kept(
+        &export(&theirs),
+        "xpdcs did not write it",
+        &theirs.join("tf.csv"),
+        "mine",
     );
     // Its own earlier export is replaced.
     let ours = dir.join("ours");

@@ -332,8 +332,8 @@ impl Summary {
     }
 
     /// The first of the summary's values that no run can have, though finite: a negative
-    /// time, rate, count-based share or delay, a share above 1, or a cycle said to fit its
-    /// period with a negative slack (or not to fit with a positive one). What `report`
+    /// time, rate or delay, a link's or CPU's share outside 0 to 1, or a cycle said to fit
+    /// its period with a negative slack (or not to fit with a positive one). What `report`
     /// checks of a log before it prints it.
     pub fn implausible(&self) -> Option<String> {
         let mut never_negative: Vec<(String, f64)> = vec![

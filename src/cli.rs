@@ -106,7 +106,7 @@ pub fn main(laws: &Laws) -> ExitCode {
         Err(e) => e.exit(),
     };
     if cfg!(debug_assertions) && matches!(cli.command, Command::Run(_) | Command::Sweep(_)) {
-        eprintln!(
+        errln!(
             "warning: this xpdcs is a debug build: runs are about 100x slower and realtime pacing overruns nearly every cycle; use `cargo run --release` or `cargo install --path .`"
         );
     }
@@ -130,7 +130,7 @@ pub fn main(laws: &Laws) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {err}");
+            errln!("error: {err}");
             ExitCode::from(err.exit_code())
         }
     }

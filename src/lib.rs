@@ -49,8 +49,9 @@
 
 #![warn(missing_docs)]
 
-mod cli;
+#[macro_use]
 mod commands;
+mod cli;
 
 use std::path::Path;
 use std::process::ExitCode;

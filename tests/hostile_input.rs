@@ -646,6 +646,60 @@ fn a_closed_pipe_is_no_panic() {
         assert!(!err.contains("panicked"), "{args:?}: {err}");
         assert_eq!(status.code(), Some(0), "{args:?}: {err}");
     }
+    // A closed standard error (`xpdcs run 2>&1 | true`) loses the diagnostics, not the exit
+    // code: a refused file still exits 2, a run still exits 0, neither 101.
+    let cases: &[(&[&str], i32)] = &[
+        (&["check", "tests/fixtures/no-such-topology.toml"], 2),
+        (&["run", "topologies/star.toml", "--duration", "0.2"], 0),
+    ];
+    for (args, code) in cases {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_xpdcs"))
+            .args(*args)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stderr.take());
+        assert_eq!(child.wait().unwrap().code(), Some(*code), "{args:?}");
+    }
+}
+
+/// A run is a whole number of periods: a duration between two is refused with both
+/// neighbours named, never rounded to a length the user did not ask for.
+#[test]
+fn a_duration_between_two_periods_is_refused_not_rounded() {
+    let star =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("topologies/star.toml"))
+            .unwrap();
+    let slow = temp("one-hz.toml");
+    std::fs::write(&slow, star.replace("rate_hz = 800.0", "rate_hz = 1.0")).unwrap();
+    let slow = slow.to_str().unwrap();
+    let cases: &[(&str, &str, &str)] = &[
+        (slow, "0.5", "is 0.5 periods, not a whole number"),
+        (
+            slow,
+            "2.5",
+            "make the duration 2 s (2 cycles) or 3 s (3 cycles)",
+        ),
+        (
+            "topologies/star.toml",
+            "0.001",
+            "make the duration 0.00125 s (1 cycle)",
+        ),
+    ];
+    for (topology, duration, text) in cases {
+        for command in ["run", "check"] {
+            let out = xpdcs(&[command, topology, "--duration", duration]);
+            let err = stderr(&out);
+            assert_eq!(out.status.code(), Some(2), "{command} {duration}: {err}");
+            assert!(err.contains(text), "{command} {duration}: {err}");
+        }
+    }
+    // Decimal spellings of a whole count run: 0.1 s x 800 Hz is 80.00000000000001.
+    let out = xpdcs(&["run", "topologies/star.toml", "--duration", "0.1", "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    std::fs::remove_file(slow).unwrap();
 }
 
 /// Whether process `pid` catches signal number `signo` (its /proc status's SigCgt mask).
@@ -820,4 +874,72 @@ fn report_prints_no_value_a_run_cannot_have() {
     let fine = xpdcs(&["report", source.to_str().unwrap()]);
     assert!(fine.status.success(), "{}", stderr(&fine));
     std::fs::remove_file(&source).unwrap();
+}
+
+/// `log` with every chunk claiming `size` bytes uncompressed and its CRC left out (0 means
+/// unchecked in MCAP), so that nothing but the claim itself can stop a reader.
+fn chunks_claiming(log: &[u8], size: u64) -> Vec<u8> {
+    let mut bytes = log.to_vec();
+    let mut at = 8;
+    while at + 9 <= bytes.len() {
+        let opcode = bytes[at];
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        if opcode == 0x06 {
+            // Chunk: message start and end times, then uncompressed size and CRC.
+            let body = at + 9;
+            bytes[body + 16..body + 24].copy_from_slice(&size.to_le_bytes());
+            bytes[body + 24..body + 28].copy_from_slice(&0u32.to_le_bytes());
+        }
+        if opcode == 0x0f {
+            break;
+        }
+        at += 9 + len;
+    }
+    bytes
+}
+
+/// A length read from a damaged file is checked before anything is allocated: under a
+/// 4 GiB address-space cap, chunks that claim 256 MiB to 2^63 bytes are refused by report
+/// and export, and recover keeps what came before them, none aborting.
+#[test]
+fn a_claimed_length_is_checked_before_it_is_allocated() {
+    let dir = fresh_dir("claims");
+    let source = star_log(&dir.join("run.mcap"), "3");
+    for size in [256 << 20, (256 << 20) + 1, 1 << 32, 1 << 63] {
+        let damaged = dir.join("damaged.mcap");
+        std::fs::write(&damaged, chunks_claiming(&source, size)).unwrap();
+        let damaged = damaged.to_str().unwrap();
+        let fixed = dir.join("fixed.mcap");
+        let _ = std::fs::remove_file(&fixed);
+        let csv = dir.join("csv");
+        let commands: [(&[&str], i32); 3] = [
+            (&["report", damaged], 2),
+            (&["export", damaged, "--csv", csv.to_str().unwrap()], 2),
+            (&["recover", damaged, "-o", fixed.to_str().unwrap()], 0),
+        ];
+        for (args, code) in commands {
+            let out = std::process::Command::new("sh")
+                .arg("-c")
+                .arg(r#"ulimit -v 4194304 && exec "$0" "$@""#)
+                .arg(env!("CARGO_BIN_EXE_xpdcs"))
+                .args(args)
+                .current_dir(env!("CARGO_MANIFEST_DIR"))
+                .output()
+                .unwrap();
+            let err = stderr(&out);
+            let case = format!("{} with chunks of {size} bytes", args[0]);
+            assert_eq!(out.status.code(), Some(code), "{case}: {err}");
+            assert!(
+                err.contains("corrupted at byte") || code == 0,
+                "{case}: {err}"
+            );
+        }
+        // What recover kept is a finished log (a summary and footer), short of the chunks.
+        let kept = std::fs::read(&fixed).unwrap();
+        assert!(
+            mcap::Summary::read(&kept).unwrap().is_some(),
+            "{size}: unfinished"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }

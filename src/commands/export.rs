@@ -60,7 +60,7 @@ pub fn run(args: &ExportArgs) -> Result<(), CliError> {
     }
     manifest.save(&args.csv).map_err(CliError::Run)?;
     for e in &exported {
-        eprintln!(
+        errln!(
             "wrote {} ({} rows, {} columns)",
             e.file.display(),
             e.rows,

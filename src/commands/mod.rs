@@ -14,6 +14,13 @@ macro_rules! outln {
     };
 }
 
+/// `eprintln!` that a closed standard error does not crash ([`stderr`]).
+macro_rules! errln {
+    ($($t:tt)*) => {
+        $crate::commands::stderr(format_args!("{}\n", format_args!($($t)*)))
+    };
+}
+
 pub mod check;
 pub mod export;
 pub mod model;
@@ -76,6 +83,13 @@ pub fn stdout(text: fmt::Arguments) {
             let _ = STDOUT_ERROR.set(e.to_string());
         }
     }
+}
+
+/// Write to standard error, dropping the text if it cannot be written: a diagnostic with
+/// nowhere to go must not turn into a panic (`xpdcs run 2>&1 | true`).
+pub fn stderr(text: fmt::Arguments) {
+    use std::io::Write;
+    let _ = std::io::stderr().lock().write_fmt(text);
 }
 
 /// The first failure to write standard output, if any.

@@ -28,13 +28,13 @@ pub fn run(args: &RecoverArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::Input(format!("{}: {e}", args.log.display())))?;
     let seconds = r.last_log_time.saturating_sub(xpdcs_log::EPOCH_NS) as f64 * 1e-9;
     match &r.damage {
-        Some(d) => eprintln!(
+        Some(d) => errln!(
             "{}: {d}\nrecovered {} messages, up to t = {seconds:.3} s, into {} (`xpdcs report` reads it as a partial run)",
             args.log.display(),
             r.messages,
             args.out.display()
         ),
-        None => eprintln!(
+        None => errln!(
             "{} was whole: copied its {} messages into {}",
             args.log.display(),
             r.messages,

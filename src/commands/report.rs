@@ -35,7 +35,7 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
     }
     if let Some(dir) = &args.plot {
         for file in plot(&args.log, dir)? {
-            eprintln!("wrote {}", file.display());
+            errln!("wrote {}", file.display());
         }
     }
     Ok(())
@@ -155,7 +155,7 @@ fn plot(log: &Path, dir: &Path) -> Result<Vec<PathBuf>, CliError> {
         written.push(path);
     }
     if latency.order.is_empty() {
-        eprintln!(
+        errln!(
             "note: {} has no applied command and no /net/messages, so no latency figure",
             log.display()
         );

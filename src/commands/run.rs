@@ -349,7 +349,7 @@ pub fn run(args: &RunArgs, laws: &Laws) -> Result<(), CliError> {
     let plan = xpdcs_runtime::plan(bound.clone(), &experiment, duration, args.out.is_some())
         .map_err(run_error)?;
     if !args.json {
-        eprintln!(
+        errln!(
             "running {} on {} for {duration} s ({} cycles, {} isolation, {} pacing)...",
             experiment.controller.name(),
             args.topology.display(),
@@ -358,7 +358,7 @@ pub fn run(args: &RunArgs, laws: &Laws) -> Result<(), CliError> {
             options.pacing.as_str()
         );
         if let Some(address) = &options.live {
-            eprintln!("live view: ws://{address} (Foxglove: Open connection > Foxglove WebSocket)");
+            errln!("live view: ws://{address} (Foxglove: Open connection > Foxglove WebSocket)");
         }
     }
     let counters = [options.progress.clone().expect("set above")];

@@ -102,7 +102,7 @@ pub fn run(args: &SweepArgs, laws: &Laws) -> Result<(), CliError> {
         })?;
     }
     let simulated: f64 = grid.cells.iter().map(|c| c.duration_s).sum();
-    eprintln!(
+    errln!(
         "sweep of {} cells from {} ({simulated:.0} simulated s) on {jobs} threads...",
         grid.cells.len(),
         args.config.display()
@@ -133,7 +133,7 @@ pub fn run(args: &SweepArgs, laws: &Laws) -> Result<(), CliError> {
                 Err(e) => format!("FAILED: {e}"),
             };
             // \r and padding overwrite the progress bar's line on a terminal.
-            eprintln!(
+            errln!(
                 "\r[{n}/{total}] {}: {what} ({wall:.1} s){:20}",
                 cell.label(),
                 ""

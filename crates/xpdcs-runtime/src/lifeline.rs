@@ -11,7 +11,7 @@
 //!   (`Isolation::unique`). A run removes the root directories and shared memory of every
 //!   earlier prefix whose pid no longer exists.
 
-use std::io::Read;
+use std::io::{Read, Write};
 
 /// In a transputer process: exit as soon as the launcher is gone (stdin reaches its end).
 pub fn exit_with_launcher() {
@@ -21,11 +21,19 @@ pub fn exit_with_launcher() {
             let mut byte = [0u8; 1];
             // The launcher never writes: any return means its end was closed.
             let _ = std::io::stdin().read(&mut byte);
-            eprintln!("xpdcs node: the launching run is gone; this transputer exits");
+            // The launcher's end of stderr may be gone too: a failed write must not keep
+            // this process alive by panicking the watcher.
+            let _ = writeln!(
+                std::io::stderr(),
+                "xpdcs node: the launching run is gone; this transputer exits"
+            );
             std::process::exit(1);
         });
     if let Err(e) = watcher {
-        eprintln!("xpdcs node: cannot watch the launcher ({e}); exiting with it is not assured");
+        let _ = writeln!(
+            std::io::stderr(),
+            "xpdcs node: cannot watch the launcher ({e}); exiting with it is not assured"
+        );
     }
 }
 

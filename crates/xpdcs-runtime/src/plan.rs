@@ -87,6 +87,11 @@ pub struct Plan {
 /// latencies, for the summary and the fingerprint), all reserved before it starts.
 pub const MAX_RECORD_BYTES: u64 = 4 << 30;
 
+/// How far, relative to the count, `duration x rate` may sit from a whole number of periods
+/// and still count as one: far above a decimal spelling's rounding, far below any fraction a
+/// user would mean (1e-9 of 1e12 cycles is 1000 cycles, beyond the longest run).
+const WHOLE_PERIODS_TOLERANCE: f64 = 1e-9;
+
 /// Bytes a run keeps per cycle: per joint its position, command and apply delay; per
 /// channel its emulated and host latency and one host time per hop; the release jitter.
 pub fn record_bytes_per_cycle(joints: usize, hops_per_channel: impl Iterator<Item = usize>) -> u64 {
@@ -170,12 +175,34 @@ impl Plan {
                 periodic: !matches!(route.channel, Channel::EStop { .. }),
             });
         }
-        let cycles = (duration_s * t.rate_hz).round();
+        let periods = duration_s * t.rate_hz;
+        let cycles = periods.round();
         if cycles.is_nan() || cycles < 1.0 {
             return Err(RunError::input(format!(
                 "a run of {duration_s} s at {} Hz has no sample: make the duration at least one period ({} s)",
                 t.rate_hz,
                 1.0 / t.rate_hz
+            )));
+        }
+        // A run is a whole number of cycles. Rounding a fraction away would run a different
+        // length than asked, silently; decimal spellings of whole counts (0.1 s x 800 Hz is
+        // 80.00000000000001) are within the tolerance.
+        if (periods - cycles).abs() > WHOLE_PERIODS_TOLERANCE * cycles {
+            let period = xpdcs_toml::readable(1.0 / t.rate_hz);
+            let length = |n: f64| {
+                let unit = if n == 1.0 { "cycle" } else { "cycles" };
+                format!("{} s ({n:.0} {unit})", xpdcs_toml::readable(n / t.rate_hz))
+            };
+            let fix = match periods.floor() {
+                shorter if shorter >= 1.0 => {
+                    format!("{} or {}", length(shorter), length(periods.ceil()))
+                }
+                _ => length(periods.ceil()),
+            };
+            return Err(RunError::input(format!(
+                "a run of {duration_s} s at {} Hz is {} periods, not a whole number: a run is a whole number of {period} s periods; make the duration {fix}",
+                t.rate_hz,
+                xpdcs_toml::readable(periods),
             )));
         }
         let per_cycle = record_bytes_per_cycle(

@@ -188,7 +188,7 @@ impl Outcome {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     pub topology: String,
     pub robot: String,
@@ -248,7 +248,7 @@ pub struct Summary {
     pub log_messages: Option<std::collections::BTreeMap<String, u64>>,
     /// `report` on a log without its end-of-run records (a killed run, recovered): the
     /// tracking and schedule are the log's, the network's figures and the outcome unknown.
-    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub partial: bool,
 }
 

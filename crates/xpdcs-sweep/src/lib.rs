@@ -7,6 +7,7 @@ mod groups;
 pub mod network;
 pub mod plot;
 pub mod runner;
+pub mod shard;
 mod study;
 pub mod table;
 

@@ -24,7 +24,7 @@ pub const ENVELOPE_WINDOW_S: f64 = 2.0;
 pub type CellOutcome = Result<CellResult, CellFailure>;
 
 /// A cell without a result: how it ended (diverged, interrupted, failed) and the message.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CellFailure {
     pub outcome: xpdcs_runtime::Outcome,
     pub message: String,
@@ -46,7 +46,7 @@ impl CellFailure {
 }
 
 /// What one cell produced.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CellResult {
     pub summary: Summary,
     /// Simulated time (s) and, per joint, the tracking error (rad) at each sample, or for
@@ -190,18 +190,20 @@ fn isolated(cell: &Cell, log: Option<PathBuf>, progress: Progress) -> CellOutcom
     })
 }
 
-/// Run every cell on `options.jobs` threads; `on_done(index, result, wall_s)` is called as
-/// each finishes. Results come back in cell order. After SIGINT or SIGTERM no cell starts
-/// (the running ones stop at their next check), and the rest are [`NOT_RUN`].
+/// Run the grid's cells `which` (indices, in this order) on `options.jobs` threads;
+/// `on_done(index, result, wall_s)` is called as each finishes. Results come back in the
+/// order of `which`. After SIGINT or SIGTERM no cell starts (the running ones stop at their
+/// next check), and the rest are [`NOT_RUN`].
 pub fn run(
     grid: &Grid,
+    which: &[usize],
     options: &SweepOptions,
     progress: &[Progress],
     on_done: impl Fn(usize, &CellOutcome, f64) + Sync,
 ) -> Vec<CellOutcome> {
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<CellOutcome>>> = Mutex::new(vec![None; grid.cells.len()]);
-    let jobs = options.jobs.clamp(1, grid.cells.len().max(1));
+    let results: Mutex<Vec<Option<CellOutcome>>> = Mutex::new(vec![None; which.len()]);
+    let jobs = options.jobs.clamp(1, which.len().max(1));
     std::thread::scope(|s| {
         for _ in 0..jobs {
             s.spawn(|| {
@@ -209,15 +211,16 @@ pub fn run(
                     if xpdcs_runtime::termination_requested() {
                         break;
                     }
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(cell) = grid.cells.get(i) else {
+                    let slot = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&i) = which.get(slot) else {
                         break;
                     };
+                    let cell = &grid.cells[i];
                     let log = options.logs.as_ref().map(|d| d.join(log_name(i, cell)));
                     let started = Instant::now();
                     let result = isolated(cell, log, progress[i].clone());
                     on_done(i, &result, started.elapsed().as_secs_f64());
-                    results.lock().expect("no worker panics holding it")[i] = Some(result);
+                    results.lock().expect("no worker panics holding it")[slot] = Some(result);
                 }
             });
         }
@@ -226,13 +229,14 @@ pub fn run(
         .into_inner()
         .expect("workers are done")
         .into_iter()
-        .map(|r| {
-            r.unwrap_or_else(|| {
-                Err(CellFailure {
-                    outcome: xpdcs_runtime::Outcome::Interrupted,
-                    message: NOT_RUN.to_string(),
-                })
-            })
-        })
+        .map(|r| r.unwrap_or_else(|| Err(not_run())))
         .collect()
+}
+
+/// The failure of a cell that never started.
+pub fn not_run() -> CellFailure {
+    CellFailure {
+        outcome: xpdcs_runtime::Outcome::Interrupted,
+        message: NOT_RUN.to_string(),
+    }
 }

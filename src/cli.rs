@@ -66,6 +66,8 @@ enum Command {
     /// checked before any runs; a cell that deadlocks, falls behind or fails is a row with
     /// its outcome; SIGINT or SIGTERM stops the sweep and writes the finished cells.
     /// configs/network-study.toml is the network study (docs/CONFIG.md lists every key).
+    /// On a cluster, --shard K/N runs one shard of the grid and `xpdcs sweep merge` puts the
+    /// shards together, byte for byte the whole sweep (tools/slurm/ for Slurm job arrays).
     Sweep(commands::sweep::SweepArgs),
     /// Write a run log's messages as CSV, one file per topic and one row per message.
     ///

@@ -164,7 +164,7 @@ fn merged_shards_are_the_whole_sweep_byte_for_byte() {
     );
     assert!(!partial.exists());
     // A directory that is no shard: exit 2.
-    let out = merge(&[whole.clone()], &partial);
+    let out = merge(std::slice::from_ref(&whole), &partial);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     assert!(
         stderr(&out).contains("not a shard directory"),
@@ -217,7 +217,7 @@ fn a_killed_shard_resumes_and_merges_to_the_same_bytes() {
         stderr(&out)
     );
     let merged = root.join("merged");
-    ok(&merge(&[dir.clone()], &merged), "merge");
+    ok(&merge(std::slice::from_ref(&dir), &merged), "merge");
     assert_eq!(files(&merged), files(&whole));
     // --resume on another grid's shard is refused; without it the shard starts afresh.
     let out = xpdcs(&[

@@ -55,12 +55,29 @@ impl std::fmt::Display for ShardId {
     }
 }
 
-/// A cell's estimated work: its cycles times the engine events of one cycle (the sample,
-/// then per periodic channel its output and every hop of every packet). A cell at
-/// 25.6 kHz costs 32 times the same cell at 800 Hz; a chain's cell more than a star's.
-pub fn cost(cell: &Cell) -> u64 {
-    let events_per_cycle =
-        match xpdcs_runtime::plan(cell.bound.clone(), &cell.experiment, cell.duration_s, false) {
+/// A cell's estimated work: its cycles, and the engine events of one cycle (the sample,
+/// then per periodic channel its output and every hop of every packet).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Cost {
+    pub cycles: u64,
+    pub events_per_cycle: u64,
+}
+
+/// The cost model's terms, ns on this project's 2-core machine running two cells at once:
+/// a cell's setup, each cycle's plant and law, and each engine event. Fitted to the 1728
+/// cells of configs/network-study.toml by least squares on the relative error (median
+/// 10 %, the sum within 0.3 %; EXPERIMENTS.md).
+const CELL_NS: u64 = 9_300_000;
+const CYCLE_NS: u64 = 24_400;
+const EVENT_NS: u64 = 290;
+
+impl Cost {
+    /// What `cell` will cost to run.
+    pub fn of(cell: &Cell) -> Cost {
+        let cycles = (cell.duration_s * cell.bound.topology.rate_hz).round() as u64;
+        let plan =
+            xpdcs_runtime::plan(cell.bound.clone(), &cell.experiment, cell.duration_s, false);
+        let events_per_cycle = match plan {
             Ok(plan) => {
                 1 + plan
                     .channels
@@ -69,11 +86,25 @@ pub fn cost(cell: &Cell) -> u64 {
                     .map(|c| 1 + (c.hops.len() * c.parts) as u64)
                     .sum::<u64>()
             }
-            // A cell the plan refuses fails at once: it costs nothing to run.
-            Err(_) => return 1,
+            // A cell the plan refuses fails at once.
+            Err(_) => {
+                return Cost {
+                    cycles: 0,
+                    events_per_cycle: 0,
+                };
+            }
         };
-    let cycles = (cell.duration_s * cell.bound.topology.rate_hz).round() as u64;
-    cycles.max(1) * events_per_cycle
+        Cost {
+            cycles,
+            events_per_cycle,
+        }
+    }
+
+    /// Predicted wall nanoseconds on one core: a cell at 25.6 kHz costs about 32 times the
+    /// same cell at 800 Hz, a chain's cell more than a star's.
+    pub fn ns(&self) -> u64 {
+        CELL_NS + self.cycles * (CYCLE_NS + EVENT_NS * self.events_per_cycle)
+    }
 }
 
 /// Cut the grid's cells into `count` shards of near-equal cost: the costliest cell first,
@@ -168,15 +199,15 @@ pub struct ShardManifest {
     pub shard: ShardId,
     /// This shard's cells (indices into the grid), in cell order.
     pub cells: Vec<usize>,
-    /// The estimated cost of those cells ([`cost`]).
-    pub cost: u64,
+    /// The predicted wall time of those cells on one core, ns ([`Cost::ns`]).
+    pub cost_ns: u64,
     /// Wall seconds spent running this shard, over every run that resumed it.
     pub wall_s: f64,
 }
 
 impl ShardManifest {
     /// The manifest of shard `id` of `grid`, read from `config` (as the command line gave
-    /// it) with `overrides`; `costs` are its cells' [`cost`]s.
+    /// it) with `overrides`; `costs` are its cells' [`Cost::ns`].
     pub fn plan(
         config: &Path,
         grid: &Grid,
@@ -195,7 +226,7 @@ impl ShardManifest {
             fingerprint: fingerprint(grid, overrides)?,
             grid_cells: grid.cells.len(),
             shard: id,
-            cost: cells.iter().map(|&i| costs[i]).sum(),
+            cost_ns: cells.iter().map(|&i| costs[i]).sum(),
             cells,
             wall_s: 0.0,
         })
@@ -245,6 +276,15 @@ pub struct StoredCell {
 /// The file of cell `index` in shard directory `dir`.
 pub fn cell_path(dir: &Path, index: usize) -> PathBuf {
     dir.join(CELLS).join(format!("{index:05}.json"))
+}
+
+/// The log of cell `index` that shard directory `dir` holds, if the shard wrote one
+/// (`--logs`), under the name the whole sweep gives it.
+pub fn cell_log(dir: &Path, grid: &Grid, index: usize) -> Option<PathBuf> {
+    let log = dir
+        .join("logs")
+        .join(crate::runner::log_name(index, &grid.cells[index]));
+    log.is_file().then_some(log)
 }
 
 /// Keep cell `index`'s outcome in `dir`, whole or not at all. The JSON holds every number
@@ -408,7 +448,7 @@ pub fn gather(
         )));
     }
     // The partition is recomputed, so that a shard cannot claim cells of another.
-    let costs: Vec<u64> = grid.cells.iter().map(cost).collect();
+    let costs: Vec<u64> = grid.cells.iter().map(|c| Cost::of(c).ns()).collect();
     let planned = partition(&costs, count);
     let mut cells: Vec<Option<StoredCell>> = vec![None; grid.cells.len()];
     for (s, d) in by_shard.iter().enumerate() {

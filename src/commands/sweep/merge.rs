@@ -8,7 +8,8 @@ use xpdcs_control::Laws;
 use xpdcs_sweep::shard::{self, MergeError, ShardManifest};
 use xpdcs_sweep::{CellOutcome, Grid, Overrides};
 
-use super::Destination;
+use super::cells;
+use super::outdir::Destination;
 use crate::commands::CliError;
 
 #[derive(Debug, Args)]
@@ -55,13 +56,13 @@ pub fn run(args: &MergeArgs, laws: &Laws) -> Result<(), CliError> {
         .flat_map(|(dir, m)| {
             m.cells
                 .iter()
-                .filter_map(|&i| super::shard::cell_log(dir, &grid, i).map(|l| (i, l)))
+                .filter_map(|&i| shard::cell_log(dir, &grid, i).map(|l| (i, l)))
         })
         .collect();
     let out = args
         .out
         .clone()
-        .unwrap_or_else(|| super::default_out(&first.config, &overrides));
+        .unwrap_or_else(|| cells::default_out(&first.config, &overrides));
     let destination = Destination::prepare(&out, !logs.is_empty())?;
     // The cells' logs, as the whole sweep writes them into its logs/.
     if let Some(dir) = &destination.logs {
@@ -104,5 +105,5 @@ pub fn run(args: &MergeArgs, laws: &Laws) -> Result<(), CliError> {
     for f in files {
         outln!("wrote {}", f.display());
     }
-    super::failures(&grid, &results)
+    cells::failures(&grid, &results)
 }

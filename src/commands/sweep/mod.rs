@@ -2,22 +2,21 @@
 //! on this machine or as one shard of a cluster's job array (`--shard K/N`, then
 //! `xpdcs sweep merge`).
 
+mod cells;
 mod merge;
 mod outdir;
 mod shard;
+mod whole;
 
-use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::time::Instant;
+use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
 use xpdcs_control::Laws;
 use xpdcs_sweep::shard::ShardId;
-use xpdcs_sweep::{CellOutcome, Grid, Overrides, SweepOptions};
+use xpdcs_sweep::{Grid, Overrides};
 
 use super::CliError;
-use super::output::Writer;
-use super::progress::{Bar, with_bar};
+use cells::Sweep;
 
 #[derive(Debug, Args)]
 #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
@@ -58,8 +57,8 @@ pub struct SweepArgs {
     /// log is about 29 MB, and logging adds about 7 % to a cell's run time).
     #[arg(long)]
     pub logs: bool,
-    /// Run only shard K of N: a share of the cells of near-equal cost (cycles x events),
-    /// the same on every machine. Writes a shard directory (its cells' results and
+    /// Run only shard K of N: a share of the cells of near-equal predicted cost (cycles x
+    /// engine events, and each cycle's plant), the same on every machine. Writes a shard directory (its cells' results and
     /// shard.json) for `xpdcs sweep merge`.
     #[arg(long, value_name = "K/N", value_parser = ShardId::parse)]
     pub shard: Option<ShardId>,
@@ -122,18 +121,9 @@ pub fn run(args: &SweepArgs, laws: &Laws) -> Result<(), CliError> {
         return shard::estimate(&sweep, args.shard);
     }
     match args.shard {
-        Some(id) => shard::run(&sweep, id, args),
-        None => whole(&sweep, args),
+        Some(id) => shard::run(&sweep, id, args.out.as_deref(), args.logs, args.resume),
+        None => whole::run(&sweep, args.out.as_deref(), args.logs),
     }
-}
-
-/// A loaded sweep: its config, the command line's narrowing, every cell checked, and the
-/// cores to run them on.
-struct Sweep<'a> {
-    config: &'a Path,
-    overrides: Overrides,
-    grid: Grid,
-    jobs: usize,
 }
 
 /// `--jobs`, or the cores Slurm gave this task, or the machine's.
@@ -150,223 +140,4 @@ fn jobs(asked: Option<usize>) -> Result<usize, CliError> {
     Ok(asked
         .or(slurm)
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())))
-}
-
-/// The whole grid on this machine.
-fn whole(sweep: &Sweep, args: &SweepArgs) -> Result<(), CliError> {
-    let grid = &sweep.grid;
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| default_out(sweep.config, &sweep.overrides));
-    let destination = Destination::prepare(&out, args.logs)?;
-    let all: Vec<usize> = (0..grid.cells.len()).collect();
-    let simulated = simulated_s(grid, &all);
-    errln!(
-        "sweep of {} cells from {} ({simulated:.0} simulated s) on {} threads...",
-        grid.cells.len(),
-        sweep.config.display(),
-        sweep.jobs
-    );
-    let started = Instant::now();
-    let results = run_cells(
-        grid,
-        &all,
-        sweep.jobs,
-        destination.logs.clone(),
-        |_, _, _| Ok(()),
-    )?;
-    let wall = started.elapsed().as_secs_f64();
-    let interrupted = xpdcs_runtime::termination_requested();
-    let (target, files) = destination.finish(grid, &grid.inputs(), &results, interrupted)?;
-    out!("{}", xpdcs_sweep::table::markdown(grid, &results));
-    outln!(
-        "\n{} cells, {simulated:.0} simulated s in {wall:.1} s wall ({:.1} simulated s per wall s) on {} threads",
-        grid.cells.len(),
-        simulated / wall,
-        sweep.jobs
-    );
-    for f in files {
-        outln!("wrote {}", f.display());
-    }
-    if interrupted {
-        let finished = results.iter().filter(|r| r.is_ok()).count();
-        return Err(CliError::Run(format!(
-            "interrupted by a signal: {finished} of {} cells finished; their results are in {} ({} is unchanged)",
-            grid.cells.len(),
-            target.display(),
-            out.display()
-        )));
-    }
-    failures(grid, &results)
-}
-
-/// Simulated seconds in cells `which`.
-fn simulated_s(grid: &Grid, which: &[usize]) -> f64 {
-    which.iter().map(|&i| grid.cells[i].duration_s).sum()
-}
-
-/// Run cells `which` on `jobs` threads with a progress bar and a line per finished cell;
-/// `keep(index, outcome, wall_s)` is called as each ends (a shard stores it there). The
-/// first error `keep` returns fails the sweep once the running cells are done.
-fn run_cells(
-    grid: &Grid,
-    which: &[usize],
-    jobs: usize,
-    logs: Option<PathBuf>,
-    keep: impl Fn(usize, &CellOutcome, f64) -> Result<(), String> + Sync,
-) -> Result<Vec<CellOutcome>, CliError> {
-    let counters = xpdcs_sweep::runner::counters(grid);
-    let bar = Bar {
-        counters: &which
-            .iter()
-            .map(|&i| counters[i].clone())
-            .collect::<Vec<_>>(),
-        runs: which
-            .iter()
-            .map(|&i| &grid.cells[i])
-            .map(|c| (c.bound.topology.rate_hz, c.duration_s))
-            .collect(),
-    };
-    let total = which.len();
-    let done = std::sync::atomic::AtomicUsize::new(0);
-    let kept: Mutex<Result<(), String>> = Mutex::new(Ok(()));
-    let options = SweepOptions { jobs, logs };
-    let results = with_bar(bar, || {
-        xpdcs_sweep::runner::run(grid, which, &options, &counters, |i, result, wall| {
-            let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            let cell = &grid.cells[i];
-            let what = match result {
-                Ok(r) => {
-                    let e0 = &r.summary.joints[grid.link0];
-                    let e1 = &r.summary.joints[grid.link1];
-                    format!("link 0 RMS {:.3e}, link 1 RMS {:.3e} rad", e0.rms, e1.rms)
-                }
-                Err(e) => format!("FAILED: {e}"),
-            };
-            // \r and padding overwrite the progress bar's line on a terminal.
-            errln!(
-                "\r[{n}/{total}] {}: {what} ({wall:.1} s){:20}",
-                cell.label(),
-                ""
-            );
-            if let Err(e) = keep(i, result, wall) {
-                let mut first = kept.lock().expect("no panic holds it");
-                if first.is_ok() {
-                    *first = Err(e);
-                }
-            }
-        })
-    });
-    kept.into_inner()
-        .expect("workers are done")
-        .map_err(CliError::Run)?;
-    Ok(results)
-}
-
-/// A failed run for every failed cell, as the whole sweep and the merge report them.
-fn failures(grid: &Grid, results: &[CellOutcome]) -> Result<(), CliError> {
-    let failed: Vec<String> = grid
-        .cells
-        .iter()
-        .zip(results)
-        .filter_map(|(c, r)| r.as_ref().err().map(|e| format!("{}: {e}", c.label())))
-        .collect();
-    if failed.is_empty() {
-        Ok(())
-    } else {
-        Err(CliError::Run(format!(
-            "{} of {} cells failed:\n  {}",
-            failed.len(),
-            grid.cells.len(),
-            failed.join("\n  ")
-        )))
-    }
-}
-
-/// Where a sweep's results go, checked before any cell runs (finding it unusable after an
-/// hour of cells would lose them), with the staging directory beside it that the results
-/// are built in. Once they are whole they replace what an earlier sweep wrote there
-/// ([`outdir::replace`]): it never mixes two sweeps' files, nor touches one that no sweep
-/// wrote.
-struct Destination {
-    out: PathBuf,
-    staging: PathBuf,
-    /// The staging directory's `logs/`, when cells write logs.
-    logs: Option<PathBuf>,
-}
-
-impl Destination {
-    fn prepare(out: &Path, logs: bool) -> Result<Destination, CliError> {
-        let out = outdir::resolved(out)?;
-        outdir::replaceable(&out)?;
-        outdir::remove_abandoned(&out);
-        let staging = outdir::staging_dir(&out, "partial");
-        let logs = logs.then(|| staging.join("logs"));
-        for dir in [Some(&staging), logs.as_ref()].into_iter().flatten() {
-            std::fs::create_dir_all(dir).map_err(|e| {
-                CliError::Input(format!(
-                    "--out {}: cannot create {}: {e}",
-                    out.display(),
-                    dir.display()
-                ))
-            })?;
-        }
-        Ok(Destination { out, staging, logs })
-    }
-
-    /// Write the tables and figures of `results` and move them in: into the results
-    /// directory, or for an interrupted sweep beside it (`DIR.interrupted`), which then
-    /// stays as it was. No output may replace one of `inputs`. Returns where they went,
-    /// and the files.
-    fn finish(
-        self,
-        grid: &Grid,
-        inputs: &[PathBuf],
-        results: &[CellOutcome],
-        interrupted: bool,
-    ) -> Result<(PathBuf, Vec<PathBuf>), CliError> {
-        let target = if interrupted {
-            outdir::staging_dir(&self.out, "interrupted")
-        } else {
-            self.out.clone()
-        };
-        let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
-        let writer = Writer {
-            command: "sweep",
-            flag: "--out",
-            inputs: &inputs,
-        };
-        let files = xpdcs_sweep::write_outputs(grid, results, &self.staging).map_err(|e| {
-            let _ = std::fs::remove_dir_all(&self.staging);
-            CliError::Run(e)
-        })?;
-        // A refused move keeps the results in the staging directory, and says where.
-        outdir::replace(&self.staging, &target, &writer).map_err(CliError::Run)?;
-        let files = files
-            .iter()
-            .map(|f| target.join(f.strip_prefix(&self.staging).unwrap_or(f)))
-            .collect();
-        Ok((target, files))
-    }
-}
-
-/// `sweeps/<config name>`, or for a grid narrowed on the command line a directory named
-/// after the narrowing (`sweeps/fig5-law-pd-omega-2-duration-2`), so that it never
-/// replaces the whole grid's results.
-fn default_out(config: &Path, o: &Overrides) -> PathBuf {
-    let mut name = config
-        .file_stem()
-        .map_or("sweep".into(), |s| s.to_string_lossy().into_owned());
-    if let Some(laws) = &o.laws {
-        name.push_str(&format!("-law-{}", laws.join("-")));
-    }
-    if let Some(omega) = &o.omega {
-        let w: Vec<String> = omega.iter().map(|w| xpdcs_toml::readable(*w)).collect();
-        name.push_str(&format!("-omega-{}", w.join("-")));
-    }
-    if let Some(d) = o.duration_s {
-        name.push_str(&format!("-duration-{}", xpdcs_toml::readable(d)));
-    }
-    PathBuf::from("sweeps").join(name)
 }

@@ -4,8 +4,77 @@
 
 use std::path::{Path, PathBuf};
 
-use super::super::CliError;
-use super::super::output::{self, Manifest, Writer};
+use xpdcs_sweep::{CellOutcome, Grid};
+
+use crate::commands::CliError;
+use crate::commands::output::{self, Manifest, Writer};
+
+/// Where a sweep's results go, checked before any cell runs (finding it unusable after an
+/// hour of cells would lose them), with the staging directory beside it that the results
+/// are built in. Once they are whole they replace what an earlier sweep wrote there
+/// ([`replace`]): it never mixes two sweeps' files, nor touches one that no sweep
+/// wrote.
+pub struct Destination {
+    out: PathBuf,
+    pub staging: PathBuf,
+    /// The staging directory's `logs/`, when cells write logs.
+    pub logs: Option<PathBuf>,
+}
+
+impl Destination {
+    pub fn prepare(out: &Path, logs: bool) -> Result<Destination, CliError> {
+        let out = resolved(out)?;
+        replaceable(&out)?;
+        remove_abandoned(&out);
+        let staging = staging_dir(&out, "partial");
+        let logs = logs.then(|| staging.join("logs"));
+        for dir in [Some(&staging), logs.as_ref()].into_iter().flatten() {
+            std::fs::create_dir_all(dir).map_err(|e| {
+                CliError::Input(format!(
+                    "--out {}: cannot create {}: {e}",
+                    out.display(),
+                    dir.display()
+                ))
+            })?;
+        }
+        Ok(Destination { out, staging, logs })
+    }
+
+    /// Write the tables and figures of `results` and move them in: into the results
+    /// directory, or for an interrupted sweep beside it (`DIR.interrupted`), which then
+    /// stays as it was. No output may replace one of `inputs`. Returns where they went,
+    /// and the files.
+    pub fn finish(
+        self,
+        grid: &Grid,
+        inputs: &[PathBuf],
+        results: &[CellOutcome],
+        interrupted: bool,
+    ) -> Result<(PathBuf, Vec<PathBuf>), CliError> {
+        let target = if interrupted {
+            staging_dir(&self.out, "interrupted")
+        } else {
+            self.out.clone()
+        };
+        let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+        let writer = Writer {
+            command: "sweep",
+            flag: "--out",
+            inputs: &inputs,
+        };
+        let files = xpdcs_sweep::write_outputs(grid, results, &self.staging).map_err(|e| {
+            let _ = std::fs::remove_dir_all(&self.staging);
+            CliError::Run(e)
+        })?;
+        // A refused move keeps the results in the staging directory, and says where.
+        replace(&self.staging, &target, &writer).map_err(CliError::Run)?;
+        let files = files
+            .iter()
+            .map(|f| target.join(f.strip_prefix(&self.staging).unwrap_or(f)))
+            .collect();
+        Ok((target, files))
+    }
+}
 
 /// A directory beside `out` for this sweep's files: `.<name>.<what>-<pid>` while it is
 /// written, `<name>.interrupted` for the cells of an interrupted sweep.

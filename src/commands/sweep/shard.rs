@@ -4,37 +4,37 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use xpdcs_sweep::shard::{self, ShardId, ShardManifest};
-use xpdcs_sweep::{Grid, runner};
+use xpdcs_sweep::Grid;
+use xpdcs_sweep::shard::{self, Cost, ShardId, ShardManifest};
 
-use super::{Sweep, SweepArgs};
+use super::cells::{self, Sweep};
+use super::outdir;
 use crate::commands::CliError;
 
-/// Wall nanoseconds per engine event of an inline cell on this project's 2-core machine
-/// (`shard::cost` counts them), fitted to the network study's cells: what `--estimate`
-/// multiplies by. A faster machine runs shorter than it predicts.
-const NS_PER_EVENT: f64 = 330.0;
-
-/// The cells of shard `id` (all of them without one), and each cell's cost.
-fn planned(grid: &Grid, id: Option<ShardId>) -> (Vec<usize>, Vec<u64>) {
-    let costs: Vec<u64> = grid.cells.iter().map(shard::cost).collect();
+/// The cells of shard `id` (all of them without one), and every cell's cost.
+fn planned(grid: &Grid, id: Option<ShardId>) -> (Vec<usize>, Vec<Cost>) {
+    let costs: Vec<Cost> = grid.cells.iter().map(Cost::of).collect();
     let cells = match id {
-        Some(id) => shard::partition(&costs, id.count).swap_remove(id.index - 1),
+        Some(id) => shard::partition(&ns(&costs), id.count).swap_remove(id.index - 1),
         None => (0..grid.cells.len()).collect(),
     };
     (cells, costs)
 }
 
+fn ns(costs: &[Cost]) -> Vec<u64> {
+    costs.iter().map(Cost::ns).collect()
+}
+
 /// Predicted wall seconds of `cells` on `jobs` threads: their costs spread as the runner
 /// takes them, the longest thread's sum.
-fn predicted_wall_s(cells: &[usize], costs: &[u64], jobs: usize) -> f64 {
-    let mine: Vec<u64> = cells.iter().map(|&i| costs[i]).collect();
+fn predicted_wall_s(cells: &[usize], costs: &[Cost], jobs: usize) -> f64 {
+    let mine: Vec<u64> = cells.iter().map(|&i| costs[i].ns()).collect();
     let busiest = shard::partition(&mine, jobs.max(1))
         .iter()
         .map(|t| t.iter().map(|&k| mine[k]).sum::<u64>())
         .max()
         .unwrap_or(0);
-    busiest as f64 * NS_PER_EVENT * 1e-9
+    busiest as f64 * 1e-9
 }
 
 /// `--estimate`: the cells and their predicted wall time, nothing run.
@@ -49,39 +49,47 @@ pub fn estimate(sweep: &Sweep, id: Option<ShardId>) -> Result<(), CliError> {
         grid.cells.len()
     );
     for &i in &cells {
+        let c = costs[i];
         outln!(
-            "  {i:>5}  {}  ({:.1} s predicted)",
+            "  {i:>5}  {}  {} cycles x {} events, {:.3} s predicted",
             grid.cells[i].label(),
-            costs[i] as f64 * NS_PER_EVENT * 1e-9
+            c.cycles,
+            c.events_per_cycle,
+            c.ns() as f64 * 1e-9
         );
     }
-    let cpu: u64 = cells.iter().map(|&i| costs[i]).sum();
+    let cpu: u64 = cells.iter().map(|&i| costs[i].ns()).sum();
     outln!(
-        "predicted: {:.0} CPU s, {:.0} s wall on {} threads ({:.0} ns per engine event, this project's 2-core machine; scale for yours)",
-        cpu as f64 * NS_PER_EVENT * 1e-9,
+        "predicted: {:.1} CPU s, {:.1} s wall on {} threads (one core of this project's 2-core machine per thread; scale for yours)",
+        cpu as f64 * 1e-9,
         predicted_wall_s(&cells, &costs, sweep.jobs),
         sweep.jobs,
-        NS_PER_EVENT
     );
     Ok(())
 }
 
 /// Run shard `id` into its directory, each cell stored as it ends.
-pub fn run(sweep: &Sweep, id: ShardId, args: &SweepArgs) -> Result<(), CliError> {
+pub fn run(
+    sweep: &Sweep,
+    id: ShardId,
+    out: Option<&Path>,
+    logs: bool,
+    resume: bool,
+) -> Result<(), CliError> {
     let grid = &sweep.grid;
-    let out = args.out.clone().unwrap_or_else(|| {
-        let whole = super::default_out(sweep.config, &sweep.overrides);
+    let out = out.map(Path::to_path_buf).unwrap_or_else(|| {
+        let whole = cells::default_out(sweep.config, &sweep.overrides);
         let name = whole
             .file_name()
             .map_or("sweep".into(), |n| n.to_string_lossy().into_owned());
         whole.with_file_name(format!("{name}.shard-{}-of-{}", id.index, id.count))
     });
-    let out = super::outdir::resolved(&out)?;
-    let costs: Vec<u64> = grid.cells.iter().map(shard::cost).collect();
+    let out = outdir::resolved(&out)?;
+    let costs = ns(&grid.cells.iter().map(Cost::of).collect::<Vec<_>>());
     let mut manifest = ShardManifest::plan(sweep.config, grid, &sweep.overrides, id, &costs)
         .map_err(CliError::Input)?;
     let cells = manifest.cells.clone();
-    let earlier = prepare(&out, &manifest, args.resume)?;
+    let earlier = prepare(&out, &manifest, resume)?;
     manifest.wall_s = earlier.as_ref().map_or(0.0, |m| m.wall_s);
     manifest.save(&out).map_err(CliError::Run)?;
     let done = shard::stored_cells(&out, &manifest, grid).map_err(CliError::Input)?;
@@ -91,7 +99,7 @@ pub fn run(sweep: &Sweep, id: ShardId, args: &SweepArgs) -> Result<(), CliError>
         .filter(|(_, d)| d.is_none())
         .map(|(&i, _)| i)
         .collect();
-    let logs = args.logs.then(|| out.join("logs"));
+    let logs = logs.then(|| out.join("logs"));
     if let Some(logs) = &logs {
         std::fs::create_dir_all(logs)
             .map_err(|e| CliError::Input(format!("--out {}: {e}", logs.display())))?;
@@ -101,12 +109,12 @@ pub fn run(sweep: &Sweep, id: ShardId, args: &SweepArgs) -> Result<(), CliError>
         sweep.config.display(),
         todo.len(),
         cells.len(),
-        super::simulated_s(grid, &todo),
+        cells::simulated_s(grid, &todo),
         cells.len() - todo.len(),
         sweep.jobs
     );
     let started = Instant::now();
-    let results = super::run_cells(grid, &todo, sweep.jobs, logs, |i, outcome, wall| {
+    let results = cells::run_cells(grid, &todo, sweep.jobs, logs, |i, outcome, wall| {
         // A cell a signal stopped has no result: a resumed shard runs it again.
         let stopped = matches!(outcome, Err(f) if f.outcome == xpdcs_runtime::Outcome::Interrupted);
         if stopped {
@@ -201,7 +209,7 @@ fn prepare(
 /// The files a shard writes in its directory: cells/NNNNN.json (written as
 /// cells/.NNNNN.json.PID first) and logs/*.mcap; the manifest is rewritten in place.
 fn shard_files(dir: &Path) -> Vec<PathBuf> {
-    super::outdir::files_under(dir)
+    outdir::files_under(dir)
         .into_iter()
         .filter(|f| {
             let cell = f.strip_prefix("cells/").is_some_and(is_cell_file);
@@ -221,12 +229,4 @@ fn is_cell_file(name: &str) -> bool {
     whole
         .and_then(|w| w.strip_suffix(".json"))
         .is_some_and(|n| n.len() == 5 && n.bytes().all(|b| b.is_ascii_digit()))
-}
-
-/// The log of cell `index` that shard directory `dir` holds, if it wrote one.
-pub fn cell_log(dir: &Path, grid: &Grid, index: usize) -> Option<PathBuf> {
-    let log = dir
-        .join("logs")
-        .join(runner::log_name(index, &grid.cells[index]));
-    log.is_file().then_some(log)
 }

@@ -3,7 +3,8 @@
 Checks that the file is finished and that every channel has a schema. A protobuf log is
 decoded by `mcap-protobuf-support` from the descriptors the file carries (every message must
 parse, and each /joint_states array must hold one value per joint); every JSON message validates
-against its channel's jsonschema. The message count of each channel must equal what the run
+against its channel's jsonschema; /robot_description, CDR in either encoding, is decoded by
+`mcap-ros2-support` from its ros2msg schema and must hold the URDF. The message count of each channel must equal what the run
 reported (`log_messages` of `xpdcs run --json`).
 
 usage: python3 check_log.py RUN.mcap RUN.json
@@ -15,6 +16,7 @@ import sys
 import jsonschema
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
+from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 
 
 def main(log_path: str, run_json: str) -> None:
@@ -23,14 +25,17 @@ def main(log_path: str, run_json: str) -> None:
     encodings: set[str] = set()
     validators: dict[int, jsonschema.protocols.Validator] = {}
     with open(log_path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        reader = make_reader(f, decoder_factories=[DecoderFactory(), Ros2DecoderFactory()])
         summary = reader.get_summary()
         assert summary is not None, "the file is not finished (no summary section)"
         for channel in summary.channels.values():
             assert channel.schema_id != 0, f"{channel.topic} has no schema"
             schema = summary.schemas[channel.schema_id]
             pair = (schema.encoding, channel.message_encoding)
-            assert pair in (("protobuf", "protobuf"), ("jsonschema", "json")), f"{channel.topic}: {pair}"
+            allowed = [("protobuf", "protobuf"), ("jsonschema", "json"), ("ros2msg", "cdr")]
+            assert pair in allowed, f"{channel.topic}: {pair}"
+            if channel.topic == "/robot_description":
+                assert pair == ("ros2msg", "cdr") and schema.name == "std_msgs/msg/String", pair
         joints = None
         protobuf = {c.topic for c in summary.channels.values() if c.message_encoding == "protobuf"}
         for schema, channel, message in reader.iter_messages():
@@ -41,9 +46,11 @@ def main(log_path: str, run_json: str) -> None:
                     validators[channel.id] = jsonschema.Draft202012Validator(json.loads(schema.data))
                 validators[channel.id].validate(json.loads(message.data))
         for schema, channel, message, decoded in reader.iter_decoded_messages(
-            topics=[t for t in ("/joint_states", "/tf") if t in counts and t in protobuf]
+            topics=[t for t in ("/joint_states", "/tf") if t in counts and t in protobuf] + ["/robot_description"]
         ):
-            if channel.topic == "/joint_states":
+            if channel.topic == "/robot_description":
+                assert "<robot" in decoded.data and decoded.data.rstrip().endswith("</robot>"), decoded.data[:200]
+            elif channel.topic == "/joint_states":
                 joints = len(decoded.name)
                 arrays = ("position", "velocity", "reference_position", "error", "applied_torque", "apply_delay_s")
                 assert all(len(getattr(decoded, a)) == joints for a in arrays), decoded

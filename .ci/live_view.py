@@ -54,9 +54,17 @@ async def watch(port: int) -> None:
                 states = JointStates.FromString(frame[13:])
                 assert len(states.name) == len(states.position) == len(states.error) > 0, states
                 messages += 1
+        # The run's end closes the connection cleanly: code 1000 with a reason.
+        try:
+            while True:
+                await asyncio.wait_for(ws.recv(), 30)
+        except websockets.ConnectionClosed:
+            pass
+        assert ws.close_code == 1000, (ws.close_code, ws.close_reason)
         print(
             f"live view: serverInfo, advertise, {messages} /joint_states messages on subscription 7, "
-            f"the last of cycle {states.cycle} with joints {list(states.name)}"
+            f"the last of cycle {states.cycle} with joints {list(states.name)}; "
+            f"closed {ws.close_code} '{ws.close_reason}'"
         )
 
 

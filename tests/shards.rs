@@ -253,6 +253,16 @@ fn an_estimate_runs_nothing_and_a_bad_shard_is_a_usage_error() {
         assert_eq!(out.status.code(), Some(2), "{bad}: {}", stderr(&out));
         assert!(stderr(&out).contains("K/N"), "{bad}: {}", stderr(&out));
     }
+    // A bad config fails in every shard, and in the whole sweep, with one message.
+    let bad = "tests/fixtures/bad-sweep/rate-out-of-range.toml";
+    let whole = xpdcs(&["sweep", bad, "--out", dir.to_str().unwrap()]);
+    assert_eq!(whole.status.code(), Some(2), "{}", stderr(&whole));
+    for k in ["1/3", "3/3"] {
+        let out = xpdcs(&["sweep", bad, "--shard", k, "--out", dir.to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(2), "{k}: {}", stderr(&out));
+        assert_eq!(stderr(&out), stderr(&whole), "{k}");
+    }
+    assert!(!dir.exists(), "a refused config writes nothing");
     // A shard writes only into a new, empty or shard directory.
     std::fs::write(root.join("mine.txt"), "mine").unwrap();
     let out = shard(1, 2, &root, &[]);

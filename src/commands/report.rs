@@ -111,7 +111,8 @@ fn plot(log: &Path, dir: &Path) -> Result<Vec<PathBuf>, CliError> {
                         torque.push(format!("{joint} {which}"), t, tau);
                     }
                 }
-                // The loop's latency, sample to torque; -1 before the first command.
+                // The loop's latency, sample to torque: none (NaN, null in JSON) before the
+                // first command, and -1 in logs of earlier versions.
                 for (joint, d) in numbers(&v["apply_delay_s"]) {
                     if d >= 0.0 {
                         latency.push(joint, t, d * 1e6);

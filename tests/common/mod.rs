@@ -71,7 +71,10 @@ pub fn read_log(path: &std::path::Path) -> std::collections::BTreeMap<String, u6
             message.channel.message_encoding.as_str(),
         );
         assert!(
-            matches!(encodings, ("protobuf", "protobuf") | ("jsonschema", "json")),
+            matches!(
+                encodings,
+                ("protobuf", "protobuf") | ("jsonschema", "json") | ("ros2msg", "cdr")
+            ),
             "{}: {encodings:?}",
             message.channel.topic
         );

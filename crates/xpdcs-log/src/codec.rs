@@ -18,6 +18,9 @@ pub enum Encoding {
     Protobuf,
     /// Human-readable, with a jsonschema per channel.
     Json,
+    /// ROS 2's CDR, for the one ROS message of a log whichever encoding the run chose:
+    /// `/robot_description` ([`schema::ROBOT_DESCRIPTION`]).
+    Cdr,
 }
 
 impl Encoding {
@@ -25,14 +28,15 @@ impl Encoding {
         match self {
             Encoding::Protobuf => "protobuf",
             Encoding::Json => "json",
+            Encoding::Cdr => "cdr",
         }
     }
 
-    /// The encoding a topic of this type is written in: the URDF is always JSON (see
+    /// The encoding a topic of this type is written in: the URDF is always CDR (see
     /// [`schema::ROBOT_DESCRIPTION`]).
     pub fn of(self, message: &str) -> Encoding {
         if message == STRING {
-            Encoding::Json
+            Encoding::Cdr
         } else {
             self
         }
@@ -43,6 +47,7 @@ impl Encoding {
         match self {
             Encoding::Protobuf => "protobuf",
             Encoding::Json => "jsonschema",
+            Encoding::Cdr => "ros2msg",
         }
     }
 }
@@ -50,6 +55,9 @@ impl Encoding {
 /// The MCAP schema record of a message type in an encoding: its data.
 pub fn schema_data(message: &str, encoding: Encoding) -> Option<Cow<'static, [u8]>> {
     match encoding.of(message) {
+        Encoding::Cdr => {
+            (message == STRING).then_some(Cow::Borrowed(schema::STRING_ROS2MSG.as_bytes()))
+        }
         Encoding::Json => schema::json_schema(message).map(|s| Cow::Owned(s.into_bytes())),
         Encoding::Protobuf if message == FRAME_TRANSFORMS => {
             use foxglove::Encode as _;
@@ -69,7 +77,59 @@ where
         // A Vec grows as needed: encoding cannot run out of room.
         Encoding::Protobuf => message.encode(out).map_err(|e| e.to_string()),
         Encoding::Json => serde_json::to_writer(&mut *out, message).map_err(|e| e.to_string()),
+        Encoding::Cdr => Err("only std_msgs/msg/String is written in CDR".into()),
     }
+}
+
+/// CDR's encapsulation header for little-endian plain CDR, as ROS 2 writes it.
+const CDR_LE: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
+
+/// A `std_msgs/msg/String` in CDR: the encapsulation header, then the string as a u32 length
+/// that counts its terminating NUL, its bytes and the NUL.
+pub(crate) fn encode_ros2_string(text: &str, out: &mut Vec<u8>) -> Result<(), String> {
+    let length = u32::try_from(text.len() + 1).map_err(|_| {
+        format!(
+            "a string of {} bytes is beyond CDR's u32 length",
+            text.len()
+        )
+    })?;
+    out.clear();
+    out.extend_from_slice(&CDR_LE);
+    out.extend_from_slice(&length.to_le_bytes());
+    out.extend_from_slice(text.as_bytes());
+    out.push(0);
+    Ok(())
+}
+
+/// The text of a CDR `std_msgs/msg/String`, either byte order, every length checked.
+fn decode_ros2_string(data: &[u8]) -> Result<String, String> {
+    let (header, rest) = data
+        .split_at_checked(4)
+        .ok_or("shorter than CDR's 4-byte header")?;
+    let little = match header[..2] {
+        [0x00, 0x01] => true,
+        [0x00, 0x00] => false,
+        _ => {
+            return Err(format!(
+                "not plain CDR (representation {:02x}{:02x})",
+                header[0], header[1]
+            ));
+        }
+    };
+    let (length, text) = rest
+        .split_at_checked(4)
+        .ok_or("no length after the CDR header")?;
+    let length: [u8; 4] = length.try_into().expect("4 bytes");
+    let length = if little {
+        u32::from_le_bytes(length)
+    } else {
+        u32::from_be_bytes(length)
+    } as usize;
+    let text = text
+        .get(..length)
+        .ok_or_else(|| format!("a string of {length} bytes in {} bytes", text.len()))?;
+    let text = text.strip_suffix(&[0]).unwrap_or(text);
+    String::from_utf8(text.to_vec()).map_err(|e| format!("not UTF-8: {e}"))
 }
 
 /// The project's own message types, by name: what converts a summary's JSON value into a
@@ -126,6 +186,15 @@ pub fn decode(message: &mcap::Message) -> Result<Value, String> {
     let fail = |e: String| format!("{}: {e}", channel.topic);
     match channel.message_encoding.as_str() {
         "json" => serde_json::from_slice(&message.data).map_err(|e| fail(e.to_string())),
+        "cdr" => {
+            let name = channel.schema.as_ref().map_or("", |s| s.name.as_str());
+            if name != STRING {
+                return Err(fail(format!("schema '{name}' in CDR is not {STRING}")));
+            }
+            decode_ros2_string(&message.data)
+                .map(|data| serde_json::json!({ "data": data }))
+                .map_err(fail)
+        }
         "protobuf" => {
             let name = channel.schema.as_ref().map_or("", |s| s.name.as_str());
             if name == FRAME_TRANSFORMS {
@@ -141,7 +210,41 @@ pub fn decode(message: &mcap::Message) -> Result<Value, String> {
                 .map_err(fail)
         }
         other => Err(fail(format!(
-            "message encoding '{other}' is neither json nor protobuf"
+            "message encoding '{other}' is none of json, protobuf and cdr"
         ))),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The bytes ROS 2 writes for `std_msgs/msg/String { data: "hi" }`, and back.
+    #[test]
+    fn a_ros2_string_is_cdr_as_ros2_writes_it() {
+        let mut bytes = Vec::new();
+        encode_ros2_string("hi", &mut bytes).unwrap();
+        assert_eq!(bytes, [0, 1, 0, 0, 3, 0, 0, 0, b'h', b'i', 0]);
+        assert_eq!(decode_ros2_string(&bytes).unwrap(), "hi");
+        // Big-endian CDR, as another writer may choose.
+        assert_eq!(
+            decode_ros2_string(&[0, 0, 0, 0, 0, 0, 0, 3, b'h', b'i', 0]).unwrap(),
+            "hi"
+        );
+    }
+
+    /// Every length is checked against the bytes that are there.
+    #[test]
+    fn a_damaged_ros2_string_is_an_error() {
+        for bad in [
+            &[][..],
+            &[0, 1, 0],
+            &[0, 1, 0, 0, 9],
+            &[0, 1, 0, 0, 255, 255, 255, 255, b'x'],
+            &[0, 7, 0, 0, 1, 0, 0, 0, 0],
+            &[0, 1, 0, 0, 2, 0, 0, 0, 0xff, 0],
+        ] {
+            assert!(decode_ros2_string(bad).is_err(), "{bad:?}");
+        }
     }
 }

@@ -38,6 +38,9 @@ const BACKLOG: usize = 16_384;
 
 /// How long a viewer's thread waits for data before it looks at the socket and the stop flag.
 const POLL: Duration = Duration::from_millis(5);
+/// How long the end of a run waits for each viewer to answer its close: the viewer then
+/// sees a clean close (1000, "the run ended") rather than a dropped connection.
+const CLOSE_GRACE: Duration = Duration::from_secs(1);
 
 /// `HOST:PORT` of `--live`, checked before the run starts.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -241,8 +244,12 @@ fn accept(listener: TcpListener, shared: Arc<Shared>, viewers: Arc<Mutex<Vec<Vie
             Err(_) => std::thread::sleep(POLL * 4),
         }
     }
-    // No viewer comes after this: free every viewer thread, even one blocked in a write
-    // its viewer never reads.
+    // No viewer comes after this. Each viewer thread closes its connection cleanly; one
+    // blocked in a write its viewer never reads is freed after the grace.
+    let waited = std::time::Instant::now();
+    while threads.iter().any(|t| !t.is_finished()) && waited.elapsed() < CLOSE_GRACE * 2 {
+        std::thread::sleep(POLL);
+    }
     if let Ok(mut viewers) = viewers.lock() {
         for viewer in viewers.drain(..) {
             let _ = viewer.socket.shutdown(std::net::Shutdown::Both);
@@ -334,8 +341,21 @@ fn view(stream: TcpStream, shared: &Shared, frames: Receiver<Frame>) -> Result<(
             Err(RecvTimeoutError::Disconnected) => break,
         }
     }
-    let _ = ws.close(None);
+    let _ = ws.close(Some(tungstenite::protocol::CloseFrame {
+        code: tungstenite::protocol::frame::coding::CloseCode::Normal,
+        reason: "the run ended".into(),
+    }));
     let _ = ws.flush();
+    // The viewer's answer completes the close; until then the socket must stay open.
+    let waited = std::time::Instant::now();
+    while waited.elapsed() < CLOSE_GRACE {
+        match ws.read() {
+            Err(tungstenite::Error::Io(e))
+                if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
+            Ok(_) => {}
+            Err(_) => break,
+        }
+    }
     Ok(())
 }
 

@@ -20,16 +20,20 @@ pub const LATENCY: Topic = ("/net/latency", "xpdcs.ChannelLatency");
 pub const LINKS: Topic = ("/net/links", "xpdcs.LinkUse");
 pub const NODES: Topic = ("/net/nodes", "xpdcs.NodeUse");
 pub const RUN_END: Topic = ("/run/end", "xpdcs.RunEnd");
-/// The URDF, once: JSON in every log, since the 3-D panel's URDF layer looks for a topic of
-/// exactly this ROS type.
+/// The URDF, once, as ROS 2 writes it (a CDR `std_msgs/msg/String`) in every log: the one
+/// form that Rerun's URDF loader reads (a topic named `robot_description`, schema
+/// `std_msgs/msg/String` in `ros2msg`), and that Foxglove's and Lichtblick's URDF layer
+/// (`/robot_description`, `std_msgs/String` or `std_msgs/msg/String`) and PlotJuggler decode.
 pub const ROBOT_DESCRIPTION: Topic = ("/robot_description", STRING);
 pub const FAULTS: Topic = ("/faults", "xpdcs.Fault");
 pub const SAFETY: Topic = ("/safety", "xpdcs.SafetyAction");
 
 /// Foxglove's well-known transform list.
 pub const FRAME_TRANSFORMS: &str = "foxglove.FrameTransforms";
-/// ROS's string message, as Foxglove's URDF layer expects it.
-pub const STRING: &str = "std_msgs/String";
+/// ROS 2's string message.
+pub const STRING: &str = "std_msgs/msg/String";
+/// Its ROS 2 message definition: the `ros2msg` schema record.
+pub const STRING_ROS2MSG: &str = "string data\n";
 
 /// Topics written at the end of a run from its summary, each message at its own instant.
 pub const EVENTS: [Topic; 2] = [FAULTS, SAFETY];
@@ -40,15 +44,11 @@ pub const END_OF_RUN: [Topic; 4] = [LATENCY, LINKS, NODES, RUN_END];
 /// foxglove.FrameTransforms in its JSON form, as Foxglove publishes it.
 const FRAME_TRANSFORMS_JSON: &str = r#"{"type":"object","properties":{"transforms":{"type":"array","items":{"type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}},"required":["sec","nsec"]},"parent_frame_id":{"type":"string"},"child_frame_id":{"type":"string"},"translation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}},"required":["x","y","z"]},"rotation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}},"required":["x","y","z","w"]}},"required":["timestamp","parent_frame_id","child_frame_id","translation","rotation"]}}},"required":["transforms"]}"#;
 
-const STRING_JSON: &str =
-    r#"{"type":"object","properties":{"data":{"type":"string"}},"required":["data"]}"#;
-
 /// The jsonschema of a message type as the JSON encoding writes it, or `None` for a type
 /// that is not one of the log's.
 pub fn json_schema(message: &str) -> Option<String> {
     match message {
         FRAME_TRANSFORMS => Some(FRAME_TRANSFORMS_JSON.to_string()),
-        STRING => Some(STRING_JSON.to_string()),
         _ => {
             let name = message.strip_prefix("xpdcs.")?;
             let files = descriptors();
@@ -205,10 +205,10 @@ mod tests {
             LINKS,
             NODES,
             RUN_END,
-            ROBOT_DESCRIPTION,
             FAULTS,
             SAFETY,
         ];
+        // ROBOT_DESCRIPTION is CDR in every log: its schema is ros2msg, not jsonschema.
         for (topic, message) in topics {
             let schema = json_schema(message).unwrap_or_else(|| panic!("{topic}: no schema"));
             let v: Value = serde_json::from_str(&schema).unwrap();

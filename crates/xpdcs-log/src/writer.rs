@@ -242,8 +242,9 @@ impl Writer {
             returns,
         };
         if writer.selection.has(schema::ROBOT_DESCRIPTION.0) {
-            let description = json!({ "data": header.robot_description });
-            let bytes = serde_json::to_vec(&description).map_err(|e| error(path, e))?;
+            let mut bytes = Vec::new();
+            codec::encode_ros2_string(&header.robot_description, &mut bytes)
+                .map_err(|e| error(path, e))?;
             writer.write_bytes(schema::ROBOT_DESCRIPTION.0, 0, &bytes)?;
         }
         Ok(writer)
@@ -370,7 +371,9 @@ impl Writer {
             refill(&mut m.applied_torque, r.applied_torque.iter().copied());
             let cycle = |&c: &u64| if c == NONE { -1 } else { c as i64 };
             refill(&mut m.command_cycle, r.command_cycle.iter().map(cycle));
-            let delay = |&d: &u64| if d == NONE { -1.0 } else { seconds(d) };
+            // No command yet: no delay to plot (NaN; null in JSON), never a number that
+            // an auto-scaled axis would draw.
+            let delay = |&d: &u64| if d == NONE { f64::NAN } else { seconds(d) };
             refill(&mut m.apply_delay_s, r.command_delay_ns.iter().map(delay));
             m.commands_applied = r.commands_applied;
             m.late_commands = r.late_commands;

@@ -175,7 +175,7 @@ fn both_encodings_carry_the_same_values() {
         .1;
     assert_eq!(control["error"], serde_json::json!([-1e-3, -1e-7]));
     assert_eq!(control["command_cycle"], serde_json::json!([0, -1]));
-    assert_eq!(control["apply_delay_s"], serde_json::json!([3.83e-5, -1.0]));
+    assert_eq!(control["apply_delay_s"], serde_json::json!([3.83e-5, null]));
     assert_eq!(control["release_jitter_s"], 12.0 * 1e-9);
     let safety = &protobuf.iter().find(|(t, _)| t == "/safety").unwrap().1;
     assert_eq!(safety["timestamp"], 0.05);

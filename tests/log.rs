@@ -112,9 +112,9 @@ fn timestamps_static_frames_and_the_layout_are_written_once() {
             assert!(!layout.is_empty());
         }
     }
-    // /joint_states at every sample; /tf and /anlct/params at 100 Hz by default; the
-    // messages only on request.
-    assert!(stamped > 400 + 400 / 8, "{stamped}");
+    // /joint_states at every sample; /tf at 100 Hz and /anlct/params at 10 Hz by default;
+    // the messages only on request.
+    assert!(stamped > 400 + 400 / 80, "{stamped}");
     let counts: std::collections::BTreeMap<_, u64> = mcap::MessageStream::new(&bytes)
         .unwrap()
         .fold(Default::default(), |mut c, m| {
@@ -123,7 +123,7 @@ fn timestamps_static_frames_and_the_layout_are_written_once() {
         });
     assert_eq!(counts["/joint_states"], 400, "{counts:?}");
     assert_eq!(counts["/tf"], 400 / 8, "{counts:?}");
-    assert_eq!(counts["/anlct/params"], 400 / 8, "{counts:?}");
+    assert_eq!(counts["/anlct/params"], 400 / 80, "{counts:?}");
     assert!(!counts.contains_key("/net/messages"), "{counts:?}");
 }
 

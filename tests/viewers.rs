@@ -9,14 +9,15 @@ use std::collections::BTreeMap;
 use common::star_log;
 use serde_json::Value;
 
-/// One message of each topic of a 1 s star log, parsed; `test` names the log (tests run in
-/// parallel in one process).
+/// The last message of each topic of a 1 s star log, parsed (by then every joint has had
+/// a command: `apply_delay_s` is null before the first); `test` names the log (tests run
+/// in parallel in one process).
 fn one_message_per_topic(test: &str) -> BTreeMap<String, Value> {
     let log =
         std::env::temp_dir().join(format!("xpdcs-viewers-{test}-{}.mcap", std::process::id()));
     let bytes = star_log(&log, "1");
     std::fs::remove_file(&log).ok();
-    let mut first = BTreeMap::new();
+    let mut last = BTreeMap::new();
     let mut messages: BTreeMap<String, Vec<Value>> = BTreeMap::new();
     for message in mcap::MessageStream::new(&bytes).unwrap() {
         let message = message.unwrap();
@@ -25,7 +26,7 @@ fn one_message_per_topic(test: &str) -> BTreeMap<String, Value> {
             .entry(message.channel.topic.clone())
             .or_default()
             .push(v.clone());
-        first.entry(message.channel.topic.clone()).or_insert(v);
+        last.insert(message.channel.topic.clone(), v);
     }
     // /net/messages (with `--log-topics`) is filtered by channel: keep all of them under
     // their own keys.
@@ -34,9 +35,9 @@ fn one_message_per_topic(test: &str) -> BTreeMap<String, Value> {
             "/net/messages{{channel==\"{}\"}}",
             m["channel"].as_str().unwrap()
         );
-        first.entry(key).or_insert_with(|| m.clone());
+        last.insert(key, m.clone());
     }
-    first
+    last
 }
 
 /// The value at `fields` (already split; `name[i]` indexes an array) of `message`.

@@ -79,7 +79,8 @@ pub struct RunArgs {
     pub log_every: Option<u64>,
     /// Log /tf (a viewer draws 60 frames a second) and /anlct/params (estimates that settle
     /// over seconds) at most at this rate of virtual time, Hz; the run's rate or more keeps
-    /// every sample. /joint_states always has every sample [default: 100].
+    /// every sample. /joint_states always has every sample [default: 100 for /tf, 10 for
+    /// /anlct/params].
     #[arg(
         long,
         value_name = "HZ",
@@ -311,7 +312,7 @@ pub fn run(args: &RunArgs, laws: &Laws) -> Result<(), CliError> {
     let log_selection = xpdcs_log::selection::Selection::new(
         args.log_topics.as_deref(),
         args.log_every.unwrap_or(1),
-        args.log_thin_hz.unwrap_or(xpdcs_log::selection::THIN_HZ),
+        args.log_thin_hz,
     )
     .map_err(CliError::Input)?;
     let live = args

@@ -28,13 +28,18 @@ const MERGED: [&str; 4] = ["/reference", "/tracking_error", "/torque", "/sched/c
 /// The largest `--log-every`: one sample in a million.
 pub const MAX_EVERY: u64 = 1_000_000;
 
-/// The topics logged at most at [`THIN_HZ`] (`--log-thin-hz`): `/tf`, which a viewer draws
-/// at 60 frames a second, and ANLCT's estimates, which settle over seconds. `/joint_states`
+/// The topics logged at most at `--log-thin-hz` ([`THIN_HZ`]): `/tf`, which a viewer draws
+/// at 60 frames a second, and ANLCT's estimates ([`PARAMS_HZ`] without it). `/joint_states`
 /// keeps every sample: the report's norms are sums over all of them.
 pub const THINNED: [&str; 2] = [schema::TF.0, schema::PARAMS.0];
 
-/// The rate of [`THINNED`] by default, Hz of virtual time.
+/// The rate of `/tf` by default, Hz of virtual time.
 pub const THIN_HZ: f64 = 100.0;
+
+/// The rate of ANLCT's estimates without `--log-thin-hz`, Hz of virtual time: they settle
+/// over seconds, and at `/tf`'s rate they made a default ANLCT log 16 % larger than PD's
+/// (112 against 96 kB per simulated second; EXPERIMENTS.md, Logs).
+pub const PARAMS_HZ: f64 = 10.0;
 
 /// What to keep of the selectable topics.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,8 +48,10 @@ pub struct Selection {
     topics: Vec<&'static str>,
     /// Keep the messages of every `every`-th cycle (by the cycle they belong to).
     every: u64,
-    /// [`THINNED`] at most at this rate, Hz (of virtual time).
+    /// `/tf` at most at this rate, Hz (of virtual time).
     thin_hz: f64,
+    /// `/anlct/params` at most at this rate, Hz.
+    params_hz: f64,
 }
 
 impl Default for Selection {
@@ -53,6 +60,7 @@ impl Default for Selection {
             topics: DEFAULT.to_vec(),
             every: 1,
             thin_hz: THIN_HZ,
+            params_hz: PARAMS_HZ,
         }
     }
 }
@@ -64,12 +72,19 @@ impl Selection {
             topics: SELECTABLE.to_vec(),
             every: 1,
             thin_hz: f64::INFINITY,
+            params_hz: f64::INFINITY,
         }
     }
 
     /// The selection of `--log-topics` (None: [`DEFAULT`]; `all` and `default` name those
-    /// sets), `--log-every` and `--log-thin-hz`; the error says what to fix.
-    pub fn new(topics: Option<&[String]>, every: u64, thin_hz: f64) -> Result<Self, String> {
+    /// sets), `--log-every` and `--log-thin-hz` (None: [`THIN_HZ`] for `/tf`, [`PARAMS_HZ`]
+    /// for `/anlct/params`; a rate given is both's); the error says what to fix.
+    pub fn new(
+        topics: Option<&[String]>,
+        every: u64,
+        thin_hz: Option<f64>,
+    ) -> Result<Self, String> {
+        let (thin_hz, params_hz) = thin_hz.map_or((THIN_HZ, PARAMS_HZ), |hz| (hz, hz));
         if !(1..=MAX_EVERY).contains(&every) {
             return Err(format!(
                 "--log-every {every}: allowed 1 to {MAX_EVERY} (1 keeps every sample)"
@@ -111,6 +126,7 @@ impl Selection {
             topics: kept,
             every,
             thin_hz,
+            params_hz,
         })
     }
 
@@ -124,22 +140,28 @@ impl Selection {
     pub fn keeps(&self, topic: &str, cycle: u64, rate_hz: f64) -> bool {
         self.has(topic)
             && (!SELECTABLE.contains(&topic) || cycle.is_multiple_of(self.every))
-            && (!THINNED.contains(&topic) || cycle.is_multiple_of(self.thin_every(rate_hz)))
+            && (!THINNED.contains(&topic) || cycle.is_multiple_of(self.thin_every(topic, rate_hz)))
     }
 
-    /// Of the kept samples, [`THINNED`] keep those of every `n`-th cycle at `rate_hz`.
-    pub fn thin_every(&self, rate_hz: f64) -> u64 {
-        (rate_hz / self.thin_hz)
-            .round()
-            .clamp(1.0, MAX_EVERY as f64) as u64
+    /// Of the kept samples, the [`THINNED`] `topic` keeps those of every `n`-th cycle at
+    /// `rate_hz`.
+    pub fn thin_every(&self, topic: &str, rate_hz: f64) -> u64 {
+        let hz = if topic == schema::PARAMS.0 {
+            self.params_hz
+        } else {
+            self.thin_hz
+        };
+        (rate_hz / hz).round().clamp(1.0, MAX_EVERY as f64) as u64
     }
 
-    /// The selection as the log's metadata records it: (topics, every, thin Hz).
-    pub fn describe(&self) -> (String, String, String) {
+    /// The selection as the log's metadata records it: (topics, every, `/tf`'s Hz,
+    /// `/anlct/params`'s Hz).
+    pub fn describe(&self) -> (String, String, String, String) {
         (
             self.topics.join(","),
             self.every.to_string(),
             self.thin_hz.to_string(),
+            self.params_hz.to_string(),
         )
     }
 }
@@ -150,18 +172,25 @@ mod tests {
 
     fn topics(names: &[&str]) -> Result<Selection, String> {
         let names: Vec<String> = names.iter().map(|s| s.to_string()).collect();
-        Selection::new(Some(&names), 1, THIN_HZ)
+        Selection::new(Some(&names), 1, None)
     }
 
     #[test]
     fn the_default_leaves_out_the_per_message_topic_only() {
         let s = Selection::default();
-        assert_eq!(Selection::new(None, 1, THIN_HZ), Ok(s.clone()));
+        assert_eq!(Selection::new(None, 1, None), Ok(s.clone()));
         assert!(s.has("/joint_states") && s.has("/tf") && s.has("/anlct/params"));
         assert!(!s.has("/net/messages"));
         assert!(s.has("/run/end") && s.has("/robot_description"));
-        assert_eq!(s.thin_every(800.0), 8);
-        assert_eq!(s.thin_every(50.0), 1);
+        assert_eq!(s.thin_every("/tf", 800.0), 8);
+        assert_eq!(s.thin_every("/tf", 50.0), 1);
+        assert_eq!(s.thin_every("/anlct/params", 800.0), 80);
+        let given = Selection::new(None, 1, Some(800.0)).unwrap();
+        assert_eq!(given.thin_every("/anlct/params", 800.0), 1);
+        assert_eq!(
+            Selection::everything().thin_every("/anlct/params", 800.0),
+            1
+        );
     }
 
     #[test]
@@ -186,18 +215,18 @@ mod tests {
         let e = topics(&["/torque"]).unwrap_err();
         assert!(e.contains("fields are in each /joint_states"), "{e}");
         for every in [0, MAX_EVERY + 1] {
-            let e = Selection::new(None, every, THIN_HZ).unwrap_err();
+            let e = Selection::new(None, every, None).unwrap_err();
             assert!(e.contains("allowed 1 to 1000000"), "{e}");
         }
         for hz in [0.0, -1.0, f64::NAN] {
-            let e = Selection::new(None, 1, hz).unwrap_err();
+            let e = Selection::new(None, 1, Some(hz)).unwrap_err();
             assert!(e.contains("--log-thin-hz") && e.contains("above 0"), "{e}");
         }
     }
 
     #[test]
     fn thinning_keeps_every_nth_cycle_of_the_selectable_topics() {
-        let s = Selection::new(None, 10, THIN_HZ).unwrap();
+        let s = Selection::new(None, 10, None).unwrap();
         assert!(s.keeps("/joint_states", 20, 800.0) && !s.keeps("/joint_states", 21, 800.0));
         assert!(
             s.keeps("/run/end", 21, 800.0),

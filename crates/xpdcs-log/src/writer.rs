@@ -137,10 +137,11 @@ impl Writer {
             .create(BufWriter::new(file))
             .map_err(|e| error(path, e))?;
         let mut metadata = header.metadata;
-        let (topics, every, thin_hz) = header.selection.describe();
+        let (topics, every, thin_hz, params_hz) = header.selection.describe();
         metadata.insert("log_topics".into(), topics);
         metadata.insert("log_every".into(), every);
         metadata.insert("log_thin_hz".into(), thin_hz);
+        metadata.insert("log_params_hz".into(), params_hz);
         metadata.insert("log_encoding".into(), header.encoding.as_str().into());
         mcap.write_metadata(&mcap::records::Metadata {
             name: "xpdcs.run".into(),

@@ -78,7 +78,7 @@ impl Destination {
 
 /// A directory beside `out` for this sweep's files: `.<name>.<what>-<pid>` while it is
 /// written, `<name>.interrupted` for the cells of an interrupted sweep.
-pub fn staging_dir(out: &Path, what: &str) -> PathBuf {
+fn staging_dir(out: &Path, what: &str) -> PathBuf {
     let name = out
         .file_name()
         .map_or("sweep".into(), |n| n.to_string_lossy().into_owned());
@@ -128,7 +128,7 @@ pub fn resolved(out: &Path) -> Result<PathBuf, CliError> {
 
 /// The files of `dir` a sweep wrote: its manifest's, or in a directory from before
 /// manifests that holds a results.csv, what sweeps wrote then (results.*, figures, logs/).
-pub fn sweep_files(dir: &Path) -> Option<Manifest> {
+fn sweep_files(dir: &Path) -> Option<Manifest> {
     if dir.join(output::MANIFEST).is_file() {
         return Some(Manifest::of(dir));
     }
@@ -172,7 +172,7 @@ pub fn files_under(dir: &Path) -> Vec<String> {
 /// `out` may take a sweep's results: it does not exist, or it is an empty directory or a
 /// sweep's (it has a manifest, or a results.csv from before manifests). Anything else is
 /// the user's, and is refused.
-pub fn replaceable(out: &Path) -> Result<(), CliError> {
+fn replaceable(out: &Path) -> Result<(), CliError> {
     if !out.exists() {
         return Ok(());
     }
@@ -195,7 +195,7 @@ pub fn replaceable(out: &Path) -> Result<(), CliError> {
 
 /// Staging directories of sweeps that were killed (their process is gone) beside `out`:
 /// sweeps made them, and no sweep will finish them.
-pub fn remove_abandoned(out: &Path) {
+fn remove_abandoned(out: &Path) {
     let (Some(parent), Some(name)) = (out.parent(), out.file_name()) else {
         return;
     };
@@ -220,7 +220,7 @@ pub fn remove_abandoned(out: &Path) {
 /// Move the finished `staging` directory's files into `target`: the files an earlier
 /// sweep wrote there are replaced or removed, every other file stays, and a file of the
 /// same name that a sweep did not write stops the move (`staging` then keeps the results).
-pub fn replace(staging: &Path, target: &Path, writer: &Writer) -> Result<(), String> {
+fn replace(staging: &Path, target: &Path, writer: &Writer) -> Result<(), String> {
     let new = files_under(staging);
     let mut manifest = Manifest::default();
     for f in &new {

@@ -5,7 +5,8 @@
    URDF decoders);
 3. the recording, read back with the SDK, has the arm and its motion: the URDF's link
    geometry (the loader found /robot_description), /tf transforms that move, and
-   /joint_states whose `error` decodes as finite numbers, one per joint, in every message;
+   /joint_states whose `error` decodes as finite numbers, one per joint, in every message,
+   and whose `latency_s` has a positive latency, in every period after the first;
 4. the same log converted without its /robot_description must fail step 3: the check can
    fail, and it fails for the right reason.
 
@@ -48,6 +49,7 @@ def problems(rrd: Path, joint_states: int) -> list[str]:
     geometry: set[str] = set()
     rotations: dict[str, set[tuple[float, ...]]] = {}
     errors: list[list[float]] = []
+    latencies: list[list[float]] = []
     for chunk in RrdReader(rrd).store().stream():
         batch = chunk.to_record_batch()
         names = batch.schema.names
@@ -65,6 +67,7 @@ def problems(rrd: Path, joint_states: int) -> list[str]:
         if path == "/joint_states" and "xpdcs.JointStates:message" in names:
             for row in batch.column("xpdcs.JointStates:message").to_pylist():
                 errors.extend(m["error"] for m in row)
+                latencies.extend(m["latency_s"] for m in row)
     found = []
     if not geometry:
         found.append("no URDF link geometry (Rerun's URDF loader found no /robot_description)")
@@ -75,6 +78,10 @@ def problems(rrd: Path, joint_states: int) -> list[str]:
     joints = {len(e) for e in errors}
     if len(joints) != 1 or not all(math.isfinite(x) for e in errors for x in e):
         found.append(f"/joint_states.error is not a finite number per joint in every message ({joints})")
+    # The first sample ends no period; each later one ends a period with deliveries.
+    quiet = [i for i, l in enumerate(latencies[1:], 1) if not any(x is not None and x > 0 for x in l)]
+    if not latencies or quiet:
+        found.append(f"/joint_states.latency_s has no positive latency in {len(quiet)} periods")
     return found
 
 
@@ -92,7 +99,7 @@ def main(log: str, run_json: str) -> None:
         assert without and "URDF" in without[0], f"without /robot_description the check passed: {without}"
     print(
         f"rerun: {log} checked, imported and read back: the arm's geometry, moving /tf, "
-        f"{counts['/joint_states']} /joint_states with numeric errors; without /robot_description: "
+        f"{counts['/joint_states']} /joint_states with numeric errors and latencies; without /robot_description: "
         f"'{without[0]}'"
     )
 

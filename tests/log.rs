@@ -338,3 +338,54 @@ fn a_thinned_log_keeps_what_was_asked_and_every_end_record() {
         assert!(!path.exists());
     }
 }
+
+/// Every `/joint_states` message of a log, decoded.
+fn samples(path: &std::path::Path) -> Vec<serde_json::Value> {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(Result::unwrap)
+        .filter(|m| m.channel.topic == "/joint_states")
+        .map(|m| xpdcs_log::decode(&m).unwrap())
+        .collect()
+}
+
+#[test]
+fn a_logs_samples_and_channel_latencies_are_the_same_in_every_isolation_mode() {
+    let dir = std::env::temp_dir().join(format!("xpdcs-log-modes-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut logs = Vec::new();
+    for isolation in ["inline", "thread", "process"] {
+        let path = dir.join(format!("{isolation}.mcap"));
+        // The chain: act0 relays act1's messages, so deliveries come from two transputers.
+        let out = xpdcs(&[
+            "run",
+            "topologies/chain.toml",
+            "--duration",
+            "0.5",
+            "--isolation",
+            isolation,
+            "--out",
+            path.to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{}", common::stderr(&out));
+        logs.push((isolation, samples(&path)));
+    }
+    std::fs::remove_dir_all(&dir).ok();
+    let (_, inline) = &logs[0];
+    assert_eq!(inline.len(), 400);
+    // Every period after the first has a delivery on each of the four data channels.
+    for s in &inline[1..] {
+        let latency = s["latency_s"].as_array().unwrap();
+        assert!(
+            latency[..4].iter().all(|l| l.as_f64().unwrap() > 0.0),
+            "{s}"
+        );
+    }
+    for (isolation, other) in &logs[1..] {
+        assert!(
+            other == inline,
+            "{isolation}'s samples differ from inline's"
+        );
+    }
+}

@@ -1,5 +1,5 @@
 //! `xpdcs recover`: a run killed with SIGKILL leaves an unfinished log; recovery keeps
-//! every completed chunk of it (two simulated seconds each), and `report` reads the result as a partial run.
+//! every completed chunk of it (two wall seconds each at realtime pacing), and `report` reads the result as a partial run.
 
 mod common;
 
@@ -11,9 +11,9 @@ fn a_killed_runs_log_recovers_its_completed_chunks() {
     std::fs::create_dir_all(&dir).unwrap();
     let log = dir.join("killed.mcap");
     let mut run = spawn_realtime_star(&log);
-    // The file grows as chunks close, and its bytes are the same in every run of this
-    // deterministic experiment: the logger closes a chunk every two simulated seconds
-    // (about 200 kB of this run), so past 300 kB the first has been written whole.
+    // The file grows as chunks close: at realtime pacing the logger closes one every two
+    // wall seconds (about 170 kB of this run), so past 300 kB the first has been written
+    // whole.
     let partial = partial_log(&log, run.id());
     wait_for_size(&partial, 300_000, std::time::Duration::from_secs(30));
     run.kill().unwrap();

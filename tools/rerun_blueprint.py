@@ -5,10 +5,11 @@
     rerun run.mcap viewers/xpdcs.rbl                      # a log, in this layout
 
 The 3-D view shows the arm Rerun builds from the log's /robot_description, posed by /tf. The
-plots read the protobuf messages of /joint_states and /net/latency_s as Rerun's MCAP importer
-decodes them (one struct per message), through component mappings with selectors: the
-tracking error, position against reference, the torques, and each logical channel's
-emulated latency. A JSON log has none of that in Rerun: it decodes only protobuf and ROS 2
+plots read the protobuf messages of /joint_states as Rerun's MCAP importer decodes them (one
+struct per message), through component mappings with selectors: the tracking error, position
+against reference, the torques, the sample-to-motor delay per joint and each logical
+channel's emulated latency per period (`latency_s`, in the order of the channel's metadata
+`latency_channels`). A JSON log has none of that in Rerun: it decodes only protobuf and ROS 2
 messages (README, Viewers).
 """
 
@@ -67,6 +68,11 @@ def blueprint() -> rrb.Blueprint:
                     "sample to motor (s)",
                     *states,
                     [(".apply_delay_s[]", "apply delay")],
+                ),
+                plot(
+                    "emulated latency per channel (s)",
+                    *states,
+                    [(".latency_s[]", "channel latency")],
                 ),
             ),
             column_shares=[1, 1],

@@ -70,6 +70,8 @@ fn round(encoding: Encoding, path: &std::path::Path) -> (f64, f64, f64) {
         }
         // The plant's values would be computed anyway: only the logger's calls are timed.
         let start = Instant::now();
+        // As the engine does: every delivery before the sample is in.
+        logger.settled(t).unwrap();
         logger
             .tick(|r| {
                 r.cycle = k;

@@ -7,7 +7,8 @@
 //!
 //! - `log_time` and `publish_time` are the virtual time of the event the message describes,
 //!   in ns from a fixed epoch (2000-01-01 UTC), so the same run gives the same file.
-//! - Chunks are flushed every two simulated seconds: a killed run loses at most that much.
+//! - A chunk is closed every four simulated seconds, and at least every two wall seconds: a
+//!   killed run loses at most that much.
 //! - The file is finished on a normal end, on an error, and when the run unwinds from a
 //!   panic (the queue closes and the logger finishes what it has).
 
@@ -163,9 +164,9 @@ impl Logger {
     pub fn create(path: &Path, header: LogHeader) -> Result<Logger, LogError> {
         let joints = header.joint_names.len();
         let estimates = header.estimates.as_ref().map_or(0, |(n, _)| *n);
-        // One more record than the queue holds, and one for the writer's hand: a full
-        // queue never leaves the run without a record to fill.
-        let pool = QUEUE + 2;
+        // One more record than the queue holds, one for the writer's hand and those it
+        // holds back: a full queue never leaves the run without a record to fill.
+        let pool = QUEUE + 2 + writer::HELD;
         let (tick_back, free_ticks) = sync_channel(pool);
         let (estimates_back, free_estimates) = sync_channel(pool);
         for _ in 0..pool {
@@ -219,6 +220,13 @@ impl Logger {
     /// Log one delivered message.
     pub fn message(&self, record: &MessageRecord) -> Result<(), LogError> {
         self.send(Item::Message(*record))
+    }
+
+    /// Every delivery before `t_ns` (virtual time) has been logged: the samples up to it can
+    /// be written with their periods' channel latencies. Call it as virtual time advances,
+    /// once a period is enough; samples wait for it (at most a few hundred of them).
+    pub fn settled(&self, t_ns: u64) -> Result<(), LogError> {
+        self.send(Item::Settled(t_ns))
     }
 
     /// Log ANLCT's estimates after an evaluation at `t_ns` of the law for `cycle`.

@@ -3,7 +3,7 @@
 //! summary (Python's `mcap` by default) then see no messages at all. Every complete record
 //! before the first damaged or missing byte is kept: the run's metadata and attachments,
 //! each schema and channel, and every message of every whole chunk (the logger closes a
-//! chunk every two simulated seconds). They are written again as a finished file.
+//! chunk every four simulated seconds, or two wall seconds). They are written again as a finished file.
 
 use std::collections::HashMap;
 use std::fs::File;

@@ -28,6 +28,10 @@ pub const ROBOT_DESCRIPTION: Topic = ("/robot_description", STRING);
 pub const FAULTS: Topic = ("/faults", "xpdcs.Fault");
 pub const SAFETY: Topic = ("/safety", "xpdcs.SafetyAction");
 
+/// `/joint_states`' channel metadata: the logical channels of `latency_s`, in order,
+/// comma-separated.
+pub const LATENCY_CHANNELS: &str = "latency_channels";
+
 /// Foxglove's well-known transform list.
 pub const FRAME_TRANSFORMS: &str = "foxglove.FrameTransforms";
 /// ROS 2's string message.

@@ -1,7 +1,7 @@
 //! The logger thread: turns records into typed messages (protobuf or JSON), writes them to
 //! the MCAP file and, with `--live`, to the viewers.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
@@ -18,10 +18,23 @@ use crate::records::{EstimatesRecord, MAX_HOPS, MessageRecord, NONE, TickRecord}
 use crate::schema::{self, Topic};
 use crate::{ChannelCounts, EPOCH_NS, FrameTransform, Kinematics, LogError, LogHeader};
 
-/// Simulated seconds per chunk: what a killed run can lose. Each chunk is compressed on its
-/// own, so shorter chunks cost size: a default star log measured 105.2 kB/s at 1 s, 96.2 at
-/// 2 s and 89.1 at 4 s (EXPERIMENTS.md, "Logs: size and cost").
-const FLUSH_S: f64 = 2.0;
+/// Simulated seconds per chunk, at most: what a killed run can lose. Each chunk is
+/// compressed on its own, so shorter chunks cost size: a default star log measured
+/// 105.2 kB/s at 1 s, 96.2 at 2 s and 89.1 at 4 s (EXPERIMENTS.md, "Logs: size and cost").
+const FLUSH_S: f64 = 4.0;
+
+/// zstd's level for the chunks. Measured on 60 s default star logs with 4 s chunks, kB per
+/// simulated second, PD / ANLCT: level 3 (zstd's default) 88.9 / 102.2, 5 81.6 / 98.3,
+/// 9 80.8 / 98.3, 12 80.6 / 98.3; the runs' wall times did not tell them apart.
+const ZSTD_LEVEL: u32 = 5;
+
+/// Wall-clock seconds per chunk, at most: a realtime run loses no more than this.
+const FLUSH_WALL: Duration = Duration::from_secs(2);
+
+/// Samples the writer holds while the deliveries of their periods may still come (see
+/// [`Item::Settled`]). Beyond this many, the oldest is written with what has come: only a
+/// transputer hundreds of periods behind the plant in virtual time can cause that.
+pub(crate) const HELD: usize = 256;
 
 /// How long the logger sleeps when it has caught up: the queue holds seconds of records.
 const POLL: Duration = Duration::from_micros(500);
@@ -36,6 +49,9 @@ pub(crate) enum Item {
     Summary(&'static str, Value),
     /// A message of one of [`schema::EVENTS`] at its own instant, ns.
     Event(&'static str, u64, Value),
+    /// Every delivery before this instant (virtual ns) has been sent: a sample at or before
+    /// it can be written with its period's channel latencies. Sent at most once a period.
+    Settled(u64),
 }
 
 /// Where used records go back to, to be filled again.
@@ -89,6 +105,25 @@ pub(crate) struct Writer {
     logical: Vec<(String, Vec<String>)>,
     sequence: u32,
     returns: Returns,
+    /// The sampling clock: which period a delivery falls in.
+    clock: xpdcs_time::Clock,
+    /// Samples not yet written, oldest first, and the instant up to which every delivery has
+    /// come ([`Item::Settled`]).
+    held: VecDeque<TickRecord>,
+    settled_ns: u64,
+    /// Per cycle k still to be written, oldest first: per channel, the longest latency of
+    /// the deliveries in the period that ends at sample k, s (NaN: none).
+    latency: VecDeque<(u64, Vec<f64>)>,
+    spare_latency: Vec<Vec<f64>>,
+    /// When the open chunk began, in wall time.
+    chunk_opened: std::time::Instant,
+}
+
+/// The labels of the logical channels, in order, as `/joint_states`' metadata names the
+/// elements of `latency_s`.
+fn latency_channels(channels: &[(String, Vec<String>)]) -> String {
+    let labels: Vec<&str> = channels.iter().map(|(label, _)| label.as_str()).collect();
+    labels.join(",")
 }
 
 /// `dir/.name.<pid>-<n>.partial`, beside the log so that the rename stays on one file system.
@@ -133,6 +168,7 @@ impl Writer {
         let mut mcap = mcap::WriteOptions::new()
             .library(crate::LIBRARY)
             .compression(Some(mcap::Compression::Zstd))
+            .compression_level(ZSTD_LEVEL)
             .chunk_size(Some(mcap::WriteOptions::DEFAULT_CHUNK_SIZE))
             .create(BufWriter::new(file))
             .map_err(|e| error(path, e))?;
@@ -190,11 +226,17 @@ impl Writer {
                     id
                 }
             };
-            // ANLCT's layout once, in its channel's metadata, not in each of its messages.
+            // What an array's elements are, once, in the channel's metadata rather than in
+            // each message: ANLCT's layout, and the channels of `latency_s` (in every
+            // message they cost a default log 5 % of its size).
             let channel_metadata: BTreeMap<String, String> = match &header.estimates {
                 Some((_, layout)) if topic == schema::PARAMS.0 => {
                     BTreeMap::from([("layout".to_string(), layout.clone())])
                 }
+                _ if topic == schema::JOINT_STATES.0 => BTreeMap::from([(
+                    schema::LATENCY_CHANNELS.to_string(),
+                    latency_channels(&header.channels),
+                )]),
                 _ => BTreeMap::new(),
             };
             let id = mcap
@@ -241,6 +283,12 @@ impl Writer {
             logical: header.channels,
             sequence: 0,
             returns,
+            clock: xpdcs_time::Clock::new(header.rate_hz),
+            held: VecDeque::with_capacity(HELD + 1),
+            settled_ns: 0,
+            latency: VecDeque::new(),
+            spare_latency: Vec::new(),
+            chunk_opened: std::time::Instant::now(),
         };
         if writer.selection.has(schema::ROBOT_DESCRIPTION.0) {
             let mut bytes = Vec::new();
@@ -330,16 +378,70 @@ impl Writer {
         self.selection.keeps(topic, cycle, self.rate_hz)
     }
 
-    fn tick(&mut self, r: &TickRecord) -> Result<(), LogError> {
-        let mut s = std::mem::take(&mut self.scratch);
-        let result = self.write_tick(r, &mut s);
-        self.scratch = s;
-        result?;
-        if (r.cycle + 1).is_multiple_of(self.flush_every) {
-            // Closes the chunk: what a SIGKILL can lose is bounded by FLUSH_S.
-            self.mcap.flush().map_err(|e| error(&self.path, e))?;
+    /// Write the held samples whose periods' deliveries have all come (all of them with
+    /// `all`, at the end), each with its period's channel latencies.
+    fn write_settled(&mut self, all: bool) -> Result<(), LogError> {
+        while let Some(r) = self.held.front() {
+            if !(all || r.t_ns <= self.settled_ns || self.held.len() > HELD) {
+                break;
+            }
+            let r = self.held.pop_front().expect("a held sample");
+            let written = self.tick(&r);
+            let _ = self.returns.ticks.try_send(r);
+            written?;
         }
         Ok(())
+    }
+
+    fn tick(&mut self, r: &TickRecord) -> Result<(), LogError> {
+        // This sample's period: the latencies of its deliveries; older ones had no sample.
+        while self.latency.front().is_some_and(|(k, _)| *k < r.cycle) {
+            let (_, spent) = self.latency.pop_front().expect("a period");
+            self.spare_latency.push(spent);
+        }
+        let latency = match self.latency.front() {
+            Some((k, _)) if *k == r.cycle => self.latency.pop_front().map(|(_, l)| l),
+            _ => None,
+        };
+        let mut s = std::mem::take(&mut self.scratch);
+        let channels = self.logical.len();
+        match &latency {
+            Some(l) => refill(&mut s.states.latency_s, l.iter().copied()),
+            None => refill(&mut s.states.latency_s, (0..channels).map(|_| f64::NAN)),
+        }
+        let result = self.write_tick(r, &mut s);
+        self.scratch = s;
+        self.spare_latency.extend(latency);
+        result?;
+        // Closes the chunk: what a SIGKILL can lose is bounded by FLUSH_S of virtual time
+        // and FLUSH_WALL of wall time.
+        if (r.cycle + 1).is_multiple_of(self.flush_every)
+            || self.chunk_opened.elapsed() >= FLUSH_WALL
+        {
+            self.mcap.flush().map_err(|e| error(&self.path, e))?;
+            self.chunk_opened = std::time::Instant::now();
+        }
+        Ok(())
+    }
+
+    /// A delivery's latency, into its period's entry.
+    fn note_latency(&mut self, r: &MessageRecord) {
+        let cycle = self.clock.tick_of(r.delivered_ns) + 1;
+        let latency = seconds(r.delivered_ns.saturating_sub(r.sent_ns));
+        let at = match self.latency.iter().rposition(|(k, _)| *k <= cycle) {
+            Some(i) if self.latency[i].0 == cycle => i,
+            found => {
+                let at = found.map_or(0, |i| i + 1);
+                let mut fresh = self.spare_latency.pop().unwrap_or_default();
+                refill(&mut fresh, (0..self.logical.len()).map(|_| f64::NAN));
+                self.latency.insert(at, (cycle, fresh));
+                at
+            }
+        };
+        if let Some(l) = self.latency[at].1.get_mut(r.channel as usize) {
+            // f64::max keeps the number over a NaN: the first delivery replaces "none".
+            *l = l.max(latency);
+        }
     }
 
     fn write_tick(&mut self, r: &TickRecord, s: &mut Scratch) -> Result<(), LogError> {
@@ -424,6 +526,7 @@ impl Writer {
     }
 
     fn message(&mut self, r: &MessageRecord) -> Result<(), LogError> {
+        self.note_latency(r);
         if !self.keeps(schema::MESSAGES.0, r.cycle) {
             return Ok(());
         }
@@ -478,28 +581,50 @@ impl Writer {
         written
     }
 
-    fn write_item(&mut self, item: &Item) -> Result<(), LogError> {
-        match item {
-            Item::Tick(r) => self.tick(r),
-            Item::Message(m) => self.message(m),
-            Item::Estimates(r) => self.estimates(r),
-            Item::Summary(topic, v) => self.write_value(topic, self.last_ns, v),
-            Item::Event(topic, t_ns, v) => self.write_value(topic, *t_ns, v),
-        }
-    }
-
-    /// Hand a record back to be filled again (the pool may be full at the end: dropping it
-    /// then is fine).
-    fn recycle(&self, item: Item) {
-        match item {
-            Item::Tick(r) => {
+    /// Take one item. A sample is held until the deliveries of its period have come; the
+    /// rest are written at once. Records go back to be filled again, after an error too, so
+    /// that the run never waits for one in vain (the pool may be full at the end: dropping
+    /// one then is fine).
+    fn take(&mut self, item: Item, result: &mut Result<(), LogError>) {
+        if result.is_err() {
+            // Nothing more is written.
+            for r in self.held.drain(..) {
                 let _ = self.returns.ticks.try_send(r);
             }
-            Item::Estimates(r) => {
-                let _ = self.returns.estimates.try_send(r);
+            match item {
+                Item::Tick(r) => {
+                    let _ = self.returns.ticks.try_send(r);
+                }
+                Item::Estimates(r) => {
+                    let _ = self.returns.estimates.try_send(r);
+                }
+                _ => {}
             }
-            Item::Message(_) | Item::Summary(..) | Item::Event(..) => {}
+            return;
         }
+        *result = match item {
+            Item::Tick(r) => {
+                self.held.push_back(r);
+                self.write_settled(false)
+            }
+            Item::Message(m) => self.message(&m),
+            Item::Estimates(r) => {
+                let written = self.estimates(&r);
+                let _ = self.returns.estimates.try_send(r);
+                written
+            }
+            Item::Settled(ns) => {
+                self.settled_ns = self.settled_ns.max(ns);
+                self.write_settled(false)
+            }
+            // The run is over: every sample first.
+            Item::Summary(topic, v) => self
+                .write_settled(true)
+                .and_then(|()| self.write_value(topic, self.last_ns, &v)),
+            Item::Event(topic, t_ns, v) => self
+                .write_settled(true)
+                .and_then(|()| self.write_value(topic, t_ns, &v)),
+        };
     }
 
     pub(crate) fn run(mut self, queue: Receiver<Item>) -> Result<ChannelCounts, LogError> {
@@ -518,10 +643,10 @@ impl Writer {
                 }
                 Err(TryRecvError::Disconnected) => break,
             };
-            if result.is_ok() {
-                result = self.write_item(&item);
-            }
-            self.recycle(item);
+            self.take(item, &mut result);
+        }
+        if result.is_ok() {
+            result = self.write_settled(true);
         }
         // The viewers first: nothing more will come.
         drop(self.live.take());

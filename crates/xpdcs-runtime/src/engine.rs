@@ -169,6 +169,7 @@ pub(crate) fn run<S: Service>(
         next: 0,
     });
     let mut rounds: u64 = 0;
+    let mut settle = Settle { next_ns: 0 };
     let result = loop {
         rounds += 1;
         if rounds.is_multiple_of(64) && crate::transport::termination_requested() {
@@ -244,6 +245,9 @@ pub(crate) fn run<S: Service>(
                 }
             }
         }
+        if let Some(log) = logger {
+            settle.advance(plan, &next, log)?;
+        }
         if (1..lps).all(|lp| next[lp] == NEVER) {
             let at = (1..lps).map(|lp| last[lp]).max().unwrap_or(0);
             break Ok(Some(at));
@@ -261,6 +265,31 @@ pub(crate) fn run<S: Service>(
     let finals = net.stop(&mut records)?;
     let deadlock = deadlock_at.map(|at| deadlock(plan, at, &finals));
     Ok(Ending { deadlock, finals })
+}
+
+/// Tells the logger how far every delivery has come, once a period: it holds each sample
+/// until the deliveries of the period the sample ends are in (their latencies are the
+/// sample's), so that a log is the same whatever the order in which transputers report.
+struct Settle {
+    /// The next sampling instant to announce.
+    next_ns: Ns,
+}
+
+impl Settle {
+    fn advance(&mut self, plan: &Plan, next: &[Ns], log: &Logger) -> Result<(), RunError> {
+        // Nothing can happen before the earliest pending event.
+        let settled = next.iter().copied().min().unwrap_or(NEVER);
+        if settled < self.next_ns {
+            return Ok(());
+        }
+        log.settled(settled).map_err(RunError::log)?;
+        self.next_ns = if settled >= plan.end_ns {
+            NEVER
+        } else {
+            plan.clock.tick_ns(plan.clock.tick_of(settled) + 1)
+        };
+        Ok(())
+    }
 }
 
 /// One round: the granted transputers and the plant advance; their reports.

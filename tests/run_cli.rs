@@ -30,6 +30,16 @@ fn the_default_run_is_figure_4_on_the_star() {
     ] {
         assert!(text.contains(needle), "missing '{needle}' in:\n{text}");
     }
+    // From any directory, the default experiment is found beside the topology's checkout.
+    let topology = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("topologies/star.toml");
+    let elsewhere = std::process::Command::new(env!("CARGO_BIN_EXE_xpdcs"))
+        .args(["run", topology.to_str().unwrap(), "--duration", "0.1"])
+        .current_dir(std::env::temp_dir())
+        .output()
+        .unwrap();
+    assert!(elsewhere.status.success(), "{}", stderr(&elsewhere));
+    let said = String::from_utf8_lossy(&elsewhere.stdout);
+    assert!(said.contains("pd on 'star' (2 joints), gmf_a500"), "{said}");
 }
 
 #[test]

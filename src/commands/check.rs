@@ -38,19 +38,6 @@ pub struct CheckArgs {
     pub json: bool,
 }
 
-/// A shipped file by its path in the repository, looked up from the working directory and
-/// from the topology's own checkout (so `check` works from anywhere in one).
-fn shipped(relative: &Path, topology: &Path) -> Option<PathBuf> {
-    let beside = topology
-        .parent()
-        .and_then(Path::parent)
-        .map(|root| root.join(relative));
-    [Some(relative.to_path_buf()), beside]
-        .into_iter()
-        .flatten()
-        .find(|p| p.exists())
-}
-
 /// The shipped robot for a joint count.
 pub fn default_robot(joints: usize, topology: &Path) -> Result<PathBuf, CliError> {
     let file = xpdcs_runtime::config::default_robot_file(joints).ok_or_else(|| {
@@ -59,7 +46,7 @@ pub fn default_robot(joints: usize, topology: &Path) -> Result<PathBuf, CliError
         ))
     })?;
     let relative = Path::new("configs/robots").join(file);
-    shipped(&relative, topology).ok_or_else(|| {
+    super::shipped(&relative, topology).ok_or_else(|| {
         CliError::Input(format!(
             "cannot find {}; pass --robot FILE.urdf",
             relative.display()
@@ -111,7 +98,7 @@ pub fn run(args: &CheckArgs, laws: &Laws) -> Result<(), CliError> {
     // What `run` would run on this topology without --config, checked as it would be.
     if args.robot.is_none()
         && joints == 2
-        && let Some(config) = shipped(Path::new(super::run::DEFAULT_CONFIG), &args.topology)
+        && let Some(config) = super::shipped(Path::new(super::run::DEFAULT_CONFIG), &args.topology)
     {
         return with_experiment(args, &config, laws);
     }

@@ -32,6 +32,20 @@ pub mod run;
 pub mod sweep;
 
 use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// A shipped file by its path in the repository, looked up from the working directory and
+/// from the topology's own checkout (so `run` and `check` work from anywhere in one).
+pub fn shipped(relative: &Path, topology: &Path) -> Option<PathBuf> {
+    let beside = topology
+        .parent()
+        .and_then(Path::parent)
+        .map(|root| root.join(relative));
+    [Some(relative.to_path_buf()), beside]
+        .into_iter()
+        .flatten()
+        .find(|p| p.exists())
+}
 
 /// A failure to report to the user: bad input exits 2 (like clap's usage errors), a failure
 /// while running exits 1.

@@ -273,15 +273,15 @@ pub fn check_duration(d: f64) -> Result<(), CliError> {
 pub fn run(args: &RunArgs, laws: &Laws) -> Result<(), CliError> {
     // Before anything is created: a signal from here on ends the run with its log finished.
     xpdcs_runtime::catch_termination();
-    let config = args
-        .config
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(DEFAULT_CONFIG));
-    if args.config.is_none() && !Path::new(DEFAULT_CONFIG).exists() {
-        return Err(CliError::Input(format!(
-            "{DEFAULT_CONFIG} not found (run from the repository root, or pass --config FILE)"
-        )));
-    }
+    let config = match &args.config {
+        Some(c) => c.clone(),
+        None => super::shipped(Path::new(DEFAULT_CONFIG), &args.topology).ok_or_else(|| {
+            CliError::Input(format!(
+                "{DEFAULT_CONFIG} not found here or beside {} (run from the repository, or pass --config FILE)",
+                args.topology.display()
+            ))
+        })?,
+    };
     if let Some(d) = args.duration {
         check_duration(d)?;
     }

@@ -15,7 +15,8 @@
 //! let robot = xpdcs_dynamics::Robot::from_urdf_file(urdf).unwrap();
 //! let mut plant = Plant::new(&robot, &PlantSettings::ideal(robot.dof()), 800.0).unwrap();
 //! plant.command(0, 5.0); // 5 N m on the shoulder from now (t = 0)
-//! plant.command_at(1, -2.0, 93_000); // -2 N m on the elbow from 93 us
+//! plant.advance_to(93_000);
+//! plant.command(1, -2.0); // -2 N m on the elbow from 93 us
 //! plant.advance_period();
 //! assert!(plant.true_velocity()[0] > 0.0 && plant.true_velocity()[1] < 0.0);
 //! ```
@@ -88,14 +89,6 @@ impl std::fmt::Display for PlantError {
 
 impl std::error::Error for PlantError {}
 
-/// A command waiting for its instant.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Pending {
-    at: Ns,
-    joint: usize,
-    torque: f64,
-}
-
 /// A delayed sensor's latched states: (tick, q, qd), oldest first.
 #[derive(Debug, Clone)]
 struct Latch {
@@ -120,7 +113,6 @@ pub struct Plant {
     /// Per joint, while its drive brakes dynamically: (damping, torque limit).
     braking: Vec<Option<(f64, f64)>>,
     link_torque: Vec<f64>,
-    pending: Vec<Pending>,
     q: Vec<f64>,
     qd: Vec<f64>,
     latches: Vec<Option<Latch>>,
@@ -176,7 +168,6 @@ impl Plant {
             commanded: vec![0.0; n],
             braking: vec![None; n],
             link_torque: vec![0.0; n],
-            pending: Vec::with_capacity(8 * n),
             q: vec![0.0; n],
             qd: vec![0.0; n],
             latches,
@@ -240,13 +231,6 @@ impl Plant {
         self.braking[joint] = Some((damping.min(stable), limit));
     }
 
-    /// Command `torque` on `joint` from the instant `at` on (now, if `at` has passed).
-    pub fn command_at(&mut self, joint: usize, torque: f64, at: Ns) {
-        // Ordered by instant, then by when it was given: a stable insertion.
-        let index = self.pending.partition_point(|p| p.at <= at);
-        self.pending.insert(index, Pending { at, joint, torque });
-    }
-
     /// When joint `joint`'s sensor latches the state of tick `k`: `delay` before it.
     fn latch_at(&self, latch: &Latch) -> Ns {
         self.clock
@@ -254,25 +238,18 @@ impl Plant {
             .saturating_sub(latch.delay)
     }
 
-    /// The next instant something happens before `end`: a command or a latch.
+    /// The next instant something happens before `end`: a sensor's latch. (Commands come
+    /// at their instants from the caller, which advances the plant to each.)
     fn next_break(&self, end: Ns) -> Ns {
         let mut at = end;
-        if let Some(p) = self.pending.first() {
-            at = at.min(p.at);
-        }
         for latch in self.latches.iter().flatten() {
             at = at.min(self.latch_at(latch));
         }
         at
     }
 
-    /// Apply the commands and take the latches that are due now.
+    /// Take the latches that are due now.
     fn due(&mut self) {
-        let due = self.pending.partition_point(|p| p.at <= self.now);
-        for p in self.pending.drain(..due) {
-            self.braking[p.joint] = None;
-            self.commanded[p.joint] = p.torque;
-        }
         for j in 0..self.latches.len() {
             while let Some(latch) = &self.latches[j]
                 && self.latch_at(latch) <= self.now
@@ -285,7 +262,7 @@ impl Plant {
         }
     }
 
-    /// Integrate to the instant `end` (ns), stopping at every command and latch on the way.
+    /// Integrate to the instant `end` (ns), stopping at every sensor latch on the way.
     pub fn advance_to(&mut self, end: Ns) {
         self.due();
         while self.now < end {

@@ -40,8 +40,10 @@ fn plant_periods_do_not_allocate() {
             let t = k * 1_250_000;
             let _ = plant.sample(0);
             let _ = plant.sample(1);
-            plant.command_at(0, 3.0, t + 100_000);
-            plant.command_at(1, -2.0, t + 200_000);
+            plant.advance_to(t + 100_000);
+            plant.command(0, 3.0);
+            plant.advance_to(t + 200_000);
+            plant.command(1, -2.0);
             plant.advance_period();
         }
         let allocated = allocations() - before;

@@ -487,7 +487,8 @@ fn commands_take_effect_exactly_at_their_instant() {
     // A command arriving 0.4 periods in acts from then on, not from a step boundary: the
     // joint is at rest until it arrives, and the step that contains it is split there.
     let mut plant = analytic();
-    plant.command_at(0, 50.0, 500_000);
+    plant.advance_to(500_000);
+    plant.command(0, 50.0);
     plant.advance_period();
     assert_eq!(plant.commanded_torque()[0], 50.0);
     let mut reference = analytic();
@@ -498,7 +499,8 @@ fn commands_take_effect_exactly_at_their_instant() {
     assert!((late / early - 0.6).abs() < 1e-3, "{late} vs {early}");
     // Any difference in the instant, down to one nanosecond, changes the trajectory.
     let mut shifted = analytic();
-    shifted.command_at(0, 50.0, 500_001);
+    shifted.advance_to(500_001);
+    shifted.command(0, 50.0);
     shifted.advance_period();
     assert!(shifted.true_position()[0] < plant.true_position()[0]);
     // Between events the steps are at most period / substeps: 4 for an idle period, 6 when
@@ -507,8 +509,10 @@ fn commands_take_effect_exactly_at_their_instant() {
     idle.advance_period();
     assert_eq!(idle.steps(), 4);
     let mut split = analytic();
-    split.command_at(0, 1.0, 93_000);
-    split.command_at(1, 1.0, 94_500);
+    split.advance_to(93_000);
+    split.command(0, 1.0);
+    split.advance_to(94_500);
+    split.command(1, 1.0);
     split.advance_period();
     assert_eq!(split.steps(), 6);
 }

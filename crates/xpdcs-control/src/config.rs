@@ -27,6 +27,7 @@ pub use xpdcs_toml::{ConfigError, Source};
 use crate::law::Controller;
 use crate::laws::{Adaptation, Gains, InitialEstimate};
 use crate::reference::{JointReference, PaperJoints, Quintic, Reference, Sine};
+pub use crate::registry::FormName;
 use crate::registry::{AdaptationSetup, LawSetup, Laws};
 
 /// A feedback gain (kp in N m/rad, kd in N m s/rad), diagonal or a gain matrix's entry.
@@ -124,16 +125,6 @@ pub enum InitialName {
     True,
     /// Estimates start at the controller's model, with its chosen error.
     Model,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum FormName {
-    /// Planar form where the robot is a planar chain, regressor form otherwise.
-    #[default]
-    Auto,
-    Planar,
-    Regressor,
 }
 
 #[derive(Debug, Clone, Deserialize)]

@@ -14,7 +14,6 @@ use std::sync::Arc;
 use xpdcs_dynamics::Robot;
 use xpdcs_toml::{Bound, ConfigError, Source, Spanned, span_of};
 
-use crate::config::FormName;
 use crate::law::{ControlLaw, Controller};
 use crate::laws::{ANLCT, Adaptation, Anlct, Gains, NLCT, Nlct, PD, Pd};
 
@@ -38,6 +37,19 @@ pub struct AdaptationSetup {
     pub from_true_robot: bool,
     /// ANLCT's factorization.
     pub form: FormName,
+}
+
+/// ANLCT's factorization, as `[controller.adaptation] form` names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum FormName {
+    /// Planar form where the robot is a planar chain, regressor form otherwise.
+    #[default]
+    Auto,
+    /// The planar form; the robot must be a planar chain.
+    Planar,
+    /// The regressor form, for any chain.
+    Regressor,
 }
 
 impl<'a> LawSetup<'a> {

@@ -3,78 +3,11 @@
 //! general symmetric spatial inertias (a rigid body's minus what the joints below it let
 //! move), kept in 3x3 blocks, where RNEA uses the ten-parameter form.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 
 use crate::algorithms::{Gravity, Workspace};
 use crate::model::Robot;
-use crate::spatial::{Force, Inertia, Motion, Transform, skew};
-
-/// A symmetric spatial inertia in 3x3 blocks, `[[a, b], [b^T, c]]`, acting on a motion
-/// (angular w, linear v) as the force (a w + b v, b^T w + c v). Rigid bodies have
-/// b = [h]x and c = m 1; articulated ones any symmetric positive definite matrix.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ArticulatedInertia {
-    a: Matrix3<f64>,
-    b: Matrix3<f64>,
-    c: Matrix3<f64>,
-}
-
-impl ArticulatedInertia {
-    pub(crate) const ZERO: ArticulatedInertia = ArticulatedInertia {
-        a: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-        b: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-        c: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-    };
-
-    fn rigid(i: &Inertia) -> Self {
-        ArticulatedInertia {
-            a: i.rotational,
-            b: skew(&i.first_moment),
-            c: Matrix3::identity() * i.mass,
-        }
-    }
-
-    fn mul_motion(&self, m: &Motion) -> Force {
-        Force::new(
-            self.a * m.angular + self.b * m.linear,
-            self.b.tr_mul(&m.angular) + self.c * m.linear,
-        )
-    }
-
-    /// `self - u u^T / d` for a force `u`.
-    fn minus_outer(&self, u: &Force, d: f64) -> Self {
-        let (n, f) = (u.moment / d, u.force);
-        ArticulatedInertia {
-            a: self.a - n * u.moment.transpose(),
-            b: self.b - n * f.transpose(),
-            c: self.c - (f / d) * f.transpose(),
-        }
-    }
-
-    fn add(&self, o: &Self) -> Self {
-        ArticulatedInertia {
-            a: self.a + o.a,
-            b: self.b + o.b,
-            c: self.c + o.c,
-        }
-    }
-
-    /// Child-frame inertia in parent coordinates, `X^T I X`: rotated into the parent's
-    /// axes, then moved from the child's origin to the parent's (RBDA eq. 2.66, for any
-    /// symmetric inertia).
-    fn in_parent(&self, x: &Transform) -> Self {
-        let e = &x.rotation;
-        let rotate = |m: &Matrix3<f64>| e.tr_mul(&(m * e));
-        let (a, b, c) = (rotate(&self.a), rotate(&self.b), rotate(&self.c));
-        let r = skew(&x.translation);
-        let rc = r * c;
-        ArticulatedInertia {
-            a: a - b * r + r * b.transpose() - rc * r,
-            b: b + rc,
-            c,
-        }
-    }
-}
+use crate::spatial::{ArticulatedInertia, Force, Motion};
 
 impl Robot {
     /// Forward dynamics by ABA: the accelerations `qdd` the torques `tau` give at (q, qd),

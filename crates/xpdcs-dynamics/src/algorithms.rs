@@ -39,7 +39,7 @@ pub struct Workspace {
     link_poses: Vec<Isometry3<f64>>,
     /// ABA ([`crate::aba`]): articulated inertias, and per joint U = I^A S, D = S^T U and
     /// u = tau - S^T p^A.
-    pub(crate) articulated: Vec<crate::aba::ArticulatedInertia>,
+    pub(crate) articulated: Vec<crate::spatial::ArticulatedInertia>,
     pub(crate) aba_u: Vec<Force>,
     pub(crate) aba_d: Vec<f64>,
     pub(crate) aba_tau: Vec<f64>,
@@ -58,7 +58,7 @@ impl Robot {
             unit_forces: [Force::ZERO; PARAMETERS_PER_BODY],
             body_poses: vec![Isometry3::identity(); n],
             link_poses: vec![Isometry3::identity(); self.links.len()],
-            articulated: vec![crate::aba::ArticulatedInertia::ZERO; n],
+            articulated: vec![crate::spatial::ArticulatedInertia::ZERO; n],
             aba_u: vec![Force::ZERO; n],
             aba_d: vec![0.0; n],
             aba_tau: vec![0.0; n],

@@ -352,6 +352,73 @@ pub fn axis_angle_sin_cos(axis: &Vector3<f64>, s: f64, c: f64) -> Matrix3<f64> {
     Matrix3::identity() * c + axis * axis.transpose() * (1.0 - c) + k * s
 }
 
+/// A symmetric spatial inertia in 3x3 blocks, `[[a, b], [b^T, c]]`, acting on a motion
+/// (angular w, linear v) as the force (a w + b v, b^T w + c v). Rigid bodies have
+/// b = [h]x and c = m 1; articulated ones any symmetric positive definite matrix.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArticulatedInertia {
+    a: Matrix3<f64>,
+    b: Matrix3<f64>,
+    c: Matrix3<f64>,
+}
+
+impl ArticulatedInertia {
+    pub(crate) const ZERO: ArticulatedInertia = ArticulatedInertia {
+        a: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        b: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        c: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    };
+
+    pub(crate) fn rigid(i: &Inertia) -> Self {
+        ArticulatedInertia {
+            a: i.rotational,
+            b: skew(&i.first_moment),
+            c: Matrix3::identity() * i.mass,
+        }
+    }
+
+    pub(crate) fn mul_motion(&self, m: &Motion) -> Force {
+        Force::new(
+            self.a * m.angular + self.b * m.linear,
+            self.b.tr_mul(&m.angular) + self.c * m.linear,
+        )
+    }
+
+    /// `self - u u^T / d` for a force `u`.
+    pub(crate) fn minus_outer(&self, u: &Force, d: f64) -> Self {
+        let (n, f) = (u.moment / d, u.force);
+        ArticulatedInertia {
+            a: self.a - n * u.moment.transpose(),
+            b: self.b - n * f.transpose(),
+            c: self.c - (f / d) * f.transpose(),
+        }
+    }
+
+    pub(crate) fn add(&self, o: &Self) -> Self {
+        ArticulatedInertia {
+            a: self.a + o.a,
+            b: self.b + o.b,
+            c: self.c + o.c,
+        }
+    }
+
+    /// Child-frame inertia in parent coordinates, `X^T I X`: rotated into the parent's
+    /// axes, then moved from the child's origin to the parent's (RBDA eq. 2.66, for any
+    /// symmetric inertia).
+    pub(crate) fn in_parent(&self, x: &Transform) -> Self {
+        let e = &x.rotation;
+        let rotate = |m: &Matrix3<f64>| e.tr_mul(&(m * e));
+        let (a, b, c) = (rotate(&self.a), rotate(&self.b), rotate(&self.c));
+        let r = skew(&x.translation);
+        let rc = r * c;
+        ArticulatedInertia {
+            a: a - b * r + r * b.transpose() - rc * r,
+            b: b + rc,
+            c,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

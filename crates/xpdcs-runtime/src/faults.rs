@@ -48,7 +48,6 @@ use xpdcs_toml::{Bound, ConfigError, Source, Spanned, span_of};
 use xpdcs_topology::{NEVER, NodeId, Ns};
 
 use crate::error::RunError;
-use crate::plan::Plan;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -311,40 +310,45 @@ fn ns(s: f64) -> Ns {
     (s * 1e9).round() as Ns
 }
 
-/// Resolve every fault's target against the plan's topology and the robot.
+/// What a fault may name in the network: the plan's link directions and transputers.
+#[derive(Debug, Clone)]
+pub struct Targets<'a> {
+    /// The topology file, for errors.
+    pub topology_file: &'a std::path::Path,
+    /// Every link direction that carries traffic, "from->to", by index.
+    pub links: Vec<String>,
+    /// Every transputer's name, by index.
+    pub nodes: Vec<&'a str>,
+}
+
+/// Resolve every fault's target against the network's `targets` and the robot.
 pub fn resolve(
     specs: &[FaultSpec],
-    plan: &Plan,
+    targets: &Targets,
     robot: &Robot,
     src: &Source,
 ) -> Result<Vec<Fault>, RunError> {
-    let nodes = &plan.topology.topology.nodes;
     specs
         .iter()
         .map(|s| {
-            let names = |all: Vec<String>| all.join(", ");
-            let in_topology = || plan.topology.topology.source.display().to_string();
+            let names = |all: &[&str]| all.join(", ");
+            let in_topology = || targets.topology_file.display().to_string();
             let found = match s.kind.target_key() {
-                "link" => (0..plan.dirs.len())
-                    .find(|&d| plan.dir_label(d) == s.target)
+                "link" => targets
+                    .links
+                    .iter()
+                    .position(|l| *l == s.target)
                     .map(Target::Dir)
                     .ok_or_else(|| {
-                        (
-                            "no link direction",
-                            in_topology(),
-                            names((0..plan.dirs.len()).map(|d| plan.dir_label(d)).collect()),
-                        )
+                        let all: Vec<&str> = targets.links.iter().map(String::as_str).collect();
+                        ("no link direction", in_topology(), names(&all))
                     }),
-                "node" => (0..nodes.len())
-                    .find(|&n| plan.node_name(n) == s.target)
+                "node" => targets
+                    .nodes
+                    .iter()
+                    .position(|n| *n == s.target)
                     .map(Target::Node)
-                    .ok_or_else(|| {
-                        (
-                            "no node",
-                            in_topology(),
-                            names((0..nodes.len()).map(|n| plan.node_name(n).into()).collect()),
-                        )
-                    }),
+                    .ok_or_else(|| ("no node", in_topology(), names(&targets.nodes))),
                 _ => robot
                     .joint_index(&s.target)
                     .map(Target::Joint)
@@ -352,7 +356,7 @@ pub fn resolve(
                         (
                             "no joint",
                             format!("robot '{}'", robot.name),
-                            names(robot.joint_names().map(String::from).collect()),
+                            names(&robot.joint_names().collect::<Vec<_>>()),
                         )
                     }),
             };

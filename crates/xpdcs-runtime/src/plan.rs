@@ -312,6 +312,17 @@ impl Plan {
         &self.topology.topology.nodes[node].name
     }
 
+    /// What the experiment's faults may name: this plan's link directions and transputers.
+    pub fn fault_targets(&self) -> crate::faults::Targets<'_> {
+        crate::faults::Targets {
+            topology_file: &self.topology.topology.source,
+            links: (0..self.dirs.len()).map(|d| self.dir_label(d)).collect(),
+            nodes: (0..self.topology.topology.nodes.len())
+                .map(|n| self.node_name(n))
+                .collect(),
+        }
+    }
+
     /// "from->to" by node names.
     pub fn dir_label(&self, dir: usize) -> String {
         let d = &self.dirs[dir];

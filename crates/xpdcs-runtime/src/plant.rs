@@ -167,39 +167,27 @@ impl<S: Service> PlantLp<S> {
     fn drain(&mut self, mail: u64) -> Result<(), RunError> {
         let plan = self.plan.clone();
         let inputs = std::mem::take(&mut self.inputs);
-        let mut result = Ok(());
-        for (j, input) in inputs.iter().enumerate() {
-            let from = lp_of(plan.actuator(j));
-            if mail & crate::packet::mail_bit(from) == 0 {
-                continue;
+        let wires = inputs
+            .iter()
+            .enumerate()
+            .map(|(j, input)| (lp_of(plan.actuator(j)), input));
+        let result = crate::transport::take_mail(wires, mail, &plan, |j, from, r, name| {
+            match r.message {
+                Message::Drive {
+                    joint,
+                    tick,
+                    at,
+                    torque,
+                    brake,
+                } if joint == j => {
+                    let key = Reverse((at, from, r.order));
+                    let bits = (torque.to_bits(), brake.to_bits());
+                    self.drives.push((key, joint, tick, bits.0, bits.1));
+                    Ok(())
+                }
+                other => Err(RunError::actor(format!("'{name}' carried {other:?}"))),
             }
-            result = input
-                .drain(|p| {
-                    let r = Message::decode(p, &plan, &input.name)?;
-                    match r.message {
-                        Message::Drive {
-                            joint,
-                            tick,
-                            at,
-                            torque,
-                            brake,
-                        } if joint == j => {
-                            let key = Reverse((at, from, r.order));
-                            let bits = (torque.to_bits(), brake.to_bits());
-                            self.drives.push((key, joint, tick, bits.0, bits.1));
-                            Ok(())
-                        }
-                        other => Err(RunError::actor(format!(
-                            "'{}' carried {other:?}",
-                            input.name
-                        ))),
-                    }
-                })
-                .map(|_| ());
-            if result.is_err() {
-                break;
-            }
-        }
+        });
         self.inputs = inputs;
         result
     }

@@ -62,7 +62,9 @@ pub fn plan(
         path: &experiment.source,
         text: &experiment.text,
     };
-    plan.faults = crate::faults::resolve(&experiment.faults, &plan, &experiment.robot, &src)?;
+    let targets = plan.fault_targets();
+    let faults = crate::faults::resolve(&experiment.faults, &targets, &experiment.robot, &src)?;
+    plan.faults = faults;
     plan.safety = experiment.safety.clone();
     if plan.split() && !experiment.controller.splits() {
         return Err(RunError::input(format!(

@@ -13,7 +13,8 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
 use crate::error::RunError;
-use crate::packet::Packet;
+use crate::packet::{Message, Packet, Received, mail_bit};
+use crate::plan::{Lp, Plan};
 
 /// Where a run's iceoryx2 resources live: a short prefix and a root directory of its own,
 /// so concurrent runs (and tests) never see each other.
@@ -190,6 +191,24 @@ impl<S: Service> Input<S> {
         }
         Ok(count)
     }
+}
+
+/// Decode every packet waiting on the inputs whose sender `mail` names ([`mail_bit`]),
+/// input by input in order, and hand each to `take` with its input's index, its sender and
+/// the input's name: how an LP takes in what was sent to it.
+pub(crate) fn take_mail<'a, S: Service + 'a>(
+    inputs: impl IntoIterator<Item = (Lp, &'a Input<S>)>,
+    mail: u64,
+    plan: &Plan,
+    mut take: impl FnMut(usize, Lp, Received, &str) -> Result<(), RunError>,
+) -> Result<(), RunError> {
+    for (i, (from, input)) in inputs.into_iter().enumerate() {
+        if mail & mail_bit(from) == 0 {
+            continue;
+        }
+        input.drain(|p| take(i, from, Message::decode(p, plan, &input.name)?, &input.name))?;
+    }
+    Ok(())
 }
 
 /// The endpoint of one actor: its node and its wake-up listener.

@@ -134,20 +134,25 @@ impl<'a, S: Service> WireNetwork<'a, S> {
             }
             (self.supervise)()?;
             if Instant::now() > by {
-                let missing: Vec<&str> = (0..ready.len())
-                    .filter(|&i| !ready[i])
-                    .map(|i| self.plan.node_name(i))
-                    .collect();
                 return Err(RunError::new(
                     ErrorKind::Stalled,
                     format!(
                         "transputers not ready after {STARTUP:?}: {}",
-                        missing.join(", ")
+                        self.not_yet(&ready)
                     ),
                 ));
             }
             self.ports.wait(Duration::from_millis(5))?;
         }
+    }
+
+    /// The transputers whose flag in `done` is still false, by name.
+    fn not_yet(&self, done: &[bool]) -> String {
+        let names: Vec<&str> = (0..done.len())
+            .filter(|&i| !done[i])
+            .map(|i| self.plan.node_name(i))
+            .collect();
+        names.join(", ")
     }
 
     /// Take node `id`'s reports up to and including a Done; returns whether one came.
@@ -279,13 +284,9 @@ impl<S: Service> Network for WireNetwork<'_, S> {
                 }
             }
             if Instant::now() > by {
-                let silent: Vec<&str> = (0..nodes)
-                    .filter(|&i| !done[i])
-                    .map(|i| self.plan.node_name(i))
-                    .collect();
                 return Err(RunError::new(
                     ErrorKind::Stalled,
-                    format!("transputers did not stop: {}", silent.join(", ")),
+                    format!("transputers did not stop: {}", self.not_yet(&done)),
                 ));
             }
             self.ports.wait(Duration::from_millis(2))?;

@@ -11,15 +11,16 @@
 //! ```
 
 pub mod cpu;
+mod file;
 mod model;
 mod processor;
 pub mod routes;
 pub mod timing;
 
 pub use model::{
-    ACK_BITS, BoundTopology, ChannelPolicy, Endpoint, Exchange, JointRef, LINK_MBPS, Link, LinkId,
-    MAX_DEPTH, MAX_JOINTS, MAX_NAME_LEN, MAX_NODES, Node, NodeId, PORTS_PER_NODE, Protocol,
-    RATE_HZ, Role, Topology,
+    ACK_BITS, BITS_PER_BYTE, BoundTopology, ChannelPolicy, Endpoint, Exchange, JointRef, LINK_MBPS,
+    Link, LinkId, MAX_DEPTH, MAX_JOINTS, MAX_NAME_LEN, MAX_NODES, Node, NodeId, PORTS_PER_NODE,
+    Protocol, RATE_HZ, Role, Topology,
 };
 pub use processor::Processor;
 pub use routes::{Channel, Hop, Route};

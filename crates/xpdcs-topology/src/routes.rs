@@ -75,23 +75,6 @@ impl Route {
     }
 }
 
-/// Hop counts from `from` to every node (`None` where unreachable).
-pub fn distances(t: &Topology, from: NodeId) -> Vec<Option<usize>> {
-    let mut dist = vec![None; t.nodes.len()];
-    dist[from] = Some(0);
-    let mut queue = VecDeque::from([from]);
-    while let Some(n) = queue.pop_front() {
-        let d = dist[n].expect("queued nodes have a distance");
-        for (_, next) in t.neighbours(n) {
-            if dist[next].is_none() {
-                dist[next] = Some(d + 1);
-                queue.push_back(next);
-            }
-        }
-    }
-    dist
-}
-
 /// The shortest path from `from` to `to` with the port-order tie-break.
 pub fn shortest_path(t: &Topology, from: NodeId, to: NodeId) -> Option<Vec<Hop>> {
     let mut parent: Vec<Option<Hop>> = vec![None; t.nodes.len()];

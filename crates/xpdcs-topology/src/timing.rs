@@ -21,7 +21,7 @@
 //!   its forwarding process for that incoming link, spends `forward_ns` (high) on it, and
 //!   sends it on.
 //! - **Links**: a link direction carries one message at a time, first come first served,
-//!   n bytes in n x 13 bit times ([`BITS_PER_BYTE`]). The message at its head starts when
+//!   n bytes in n x 13 bit times ([`crate::BITS_PER_BYTE`]). The message at its head starts when
 //!   it has been offered, the link is free, and its receiver accepts it (head-of-line
 //!   blocking: the ones behind wait). A forwarder accepts when its slot is free; a
 //!   destination by the channel's policy: `sync` when the receiving process has executed
@@ -40,9 +40,6 @@ use crate::cpu::{Cpu, Priority, Started};
 use crate::model::{BoundTopology, ChannelPolicy, Exchange, NodeId, Role};
 use crate::routes::{Channel, Hop};
 use xpdcs_time::{NEVER, Ns, seconds};
-
-/// Bit times per byte on a T800 link: an 11-bit data packet and a 2-bit acknowledge.
-pub const BITS_PER_BYTE: f64 = 13.0;
 
 /// Values travel as 32-bit floats, as on the paper's T800s.
 pub const FLOAT_BYTES: usize = 4;

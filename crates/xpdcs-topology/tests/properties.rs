@@ -5,7 +5,6 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use proptest::prelude::*;
-use xpdcs_topology::routes::distances;
 use xpdcs_topology::{PORTS_PER_NODE, Topology, Workload};
 
 /// A random connected network as topology text: a random tree (each node joins an earlier
@@ -71,7 +70,7 @@ proptest! {
         let routes = b.routes();
         prop_assert_eq!(routes.len(), b.channels().len());
         for r in &routes {
-            let dist = distances(&b.topology, r.from);
+            let dist = b.topology.distances(r.from);
             prop_assert_eq!(Some(r.hops.len()), dist[r.to], "not a shortest route");
             let mut at = r.from;
             for h in &r.hops {

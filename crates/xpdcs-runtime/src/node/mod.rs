@@ -366,21 +366,10 @@ impl<S: Service> Core<S> {
         let plan = self.plan.clone();
         // Out of `self` while draining: taking a message changes the rest of it.
         let inputs = std::mem::take(&mut self.inputs);
-        let mut result = Ok(());
-        for (i, (from, input)) in inputs.iter().enumerate() {
-            if mail & crate::packet::mail_bit(*from) == 0 {
-                continue;
-            }
-            result = input
-                .drain(|p| {
-                    let r = Message::decode(p, &plan, &input.name)?;
-                    self.take(i, *from, r.message, r.order)
-                })
-                .map(|_| ());
-            if result.is_err() {
-                break;
-            }
-        }
+        let senders = inputs.iter().map(|(from, input)| (*from, input));
+        let result = crate::transport::take_mail(senders, mail, &plan, |i, from, r, _| {
+            self.take(i, from, r.message, r.order)
+        });
         self.inputs = inputs;
         result
     }

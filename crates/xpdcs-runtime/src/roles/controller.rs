@@ -106,13 +106,9 @@ impl Control {
         let mut law = law.clone();
         let split = plan.split();
         if split {
-            if !law.splits() {
-                return Err(RunError::input(format!(
-                    "a split controller's adaptation node runs its law's adaptation, but this run's law {} adapts nothing: use --law anlct",
-                    law.name()
-                )));
-            }
-            // Its estimates come from the adaptation node.
+            // Its estimates come from the adaptation node (`run::plan` refuses a split
+            // controller whose law adapts nothing, before any actor exists).
+            debug_assert!(law.splits(), "run::plan checks the split");
             law.freeze_adaptation();
         }
         let all = |c: fn(usize) -> Channel| -> Result<Vec<usize>, RunError> {

@@ -16,12 +16,14 @@ use iceoryx2::prelude::Service;
 use xpdcs_topology::cpu::Priority;
 use xpdcs_topology::{ChannelPolicy, NodeId, Ns};
 
+mod faults;
+mod report;
+
 use super::{Callback, Core, EventKind, Job};
 use crate::error::RunError;
-use crate::faults::{FaultKind, Target};
-use crate::packet::{Blocked, Data, Message, Stat, wall_ns};
+use crate::faults::Target;
+use crate::packet::{Data, Message, wall_ns};
 use crate::plan::{MAX_HOPS, MAX_VALUES, Plan, Process, lp_of};
-use crate::stats::quantiles;
 
 /// A message held by this transputer: being output, forwarded, or received.
 #[derive(Debug, Clone)]
@@ -49,15 +51,6 @@ pub(crate) struct Msg {
     held: bool,
     /// A link fault flipped a bit of it.
     corrupt: bool,
-}
-
-/// What link faults do to one transfer.
-#[derive(Debug, Default, Clone, Copy)]
-struct Strike {
-    lost: bool,
-    delay_ns: Ns,
-    /// (value, bit of its 32-bit wire form) to flip.
-    corrupt: Option<(usize, u32)>,
 }
 
 /// A link direction this transputer sends on.
@@ -338,107 +331,6 @@ impl Links {
         *assembling = None;
         Ok(Some(slot))
     }
-
-    /// End-of-run statistics of the channels, links and messages handled here.
-    pub fn stats(&self, plan: &Plan, id: NodeId) -> Vec<Stat> {
-        let mut out = Vec::new();
-        for (c, e) in self.endpoints.iter().enumerate() {
-            if let Some(e) = e {
-                out.push(Stat::Channel {
-                    channel: c,
-                    delivered: e.delivered,
-                    overwritten: e.overwritten,
-                    emulated: quantiles(&mut e.emulated.clone()),
-                    host: quantiles(&mut e.host.clone()),
-                });
-            }
-        }
-        for (c, &n) in self.overwritten_here.iter().enumerate() {
-            if n > 0 {
-                out.push(Stat::Source {
-                    channel: c,
-                    overwritten: n,
-                });
-            }
-        }
-        for o in &self.out {
-            out.push(Stat::Sending {
-                dir: o.dir,
-                messages: o.messages,
-                busy_ns: o.busy_ns,
-            });
-        }
-        for (d, samples) in self.host_in.iter().enumerate() {
-            if plan.dirs[d].to == id && !samples.is_empty() {
-                out.push(Stat::Receiving {
-                    dir: d,
-                    host: quantiles(&mut samples.clone()),
-                });
-            }
-        }
-        out
-    }
-
-    /// Who each waiting process here waits for.
-    pub fn blocked(&self, plan: &Plan, id: NodeId) -> Vec<Blocked> {
-        let mut out = Vec::new();
-        let policy = self.policy;
-        for o in &self.out {
-            for (i, &slot) in o.queue.iter().enumerate() {
-                let m = &self.msgs[slot];
-                let c = &plan.channels[m.channel];
-                let dir = &plan.dirs[o.dir];
-                let last = m.hop + 1 == c.hops.len();
-                let (node, process, channel, on) = if i > 0 || o.crossing.is_some() {
-                    let head = o.crossing.unwrap_or(o.queue[0]);
-                    (id, self.msgs[head].owner, None, Some(o.dir))
-                } else if last {
-                    (dir.to, c.consumer, Some(m.channel), None)
-                } else {
-                    (dir.to, Process::Forward(o.dir), Some(m.channel), None)
-                };
-                if policy == ChannelPolicy::Latest && i == 0 && o.crossing.is_none() {
-                    continue; // a latest message waits for nobody
-                }
-                out.push(Blocked {
-                    node: id,
-                    process: m.owner,
-                    waits_for_node: node,
-                    waits_for: process,
-                    channel,
-                    dir: on,
-                });
-            }
-        }
-        for (ch, e) in self.endpoints.iter().enumerate() {
-            let Some(e) = e else { continue };
-            let (Some(process), true) = (e.waiting, e.buffer.is_empty()) else {
-                continue;
-            };
-            let c = &plan.channels[ch];
-            if !c.periodic {
-                continue; // a monitor listening for an e-stop is idle, not stuck
-            }
-            let last = c.dirs.len() - 1;
-            let (node, sender) = if last == 0 {
-                (c.from, c.producer)
-            } else {
-                (
-                    plan.dirs[c.dirs[last]].from,
-                    Process::Forward(c.dirs[last - 1]),
-                )
-            };
-            out.push(Blocked {
-                node: id,
-                process,
-                waits_for_node: node,
-                waits_for: sender,
-                channel: Some(ch),
-                dir: None,
-            });
-        }
-        out
-    }
 }
 
 impl<S: Service> Core<S> {
@@ -606,68 +498,6 @@ impl<S: Service> Core<S> {
         Ok(())
     }
 
-    /// Whether a link-down fault holds the direction's head message now; if so, the
-    /// direction is woken when the fault ends.
-    fn link_down(&mut self, o: usize, slot: usize) -> bool {
-        let now = self.now;
-        let dir = self.links.out[o].dir;
-        let Some(f) = self.links.out[o].faults.iter().copied().find(|&f| {
-            self.plan.faults[f].spec.kind == FaultKind::LinkDown && self.plan.faults[f].active(now)
-        }) else {
-            return false;
-        };
-        if !self.links.msgs[slot].held {
-            self.links.msgs[slot].held = true;
-            self.hit(f);
-        }
-        let until = self.plan.faults[f].spec.until_ns;
-        if until != xpdcs_topology::NEVER && self.links.out[o].resume_at != Some(until) {
-            self.links.out[o].resume_at = Some(until);
-            self.push_local(until, EventKind::LinkUp(dir));
-        }
-        true
-    }
-
-    /// What the direction's loss, delay and corruption faults do to the message in `slot`,
-    /// whose transfer starts now.
-    fn link_faults(&mut self, o: usize, slot: usize) -> Strike {
-        let mut strike = Strike::default();
-        let now = self.now;
-        let m = &self.links.msgs[slot];
-        let (channel, seq, hop, len) = (m.channel as u64, m.seq, m.hop as u64, m.len);
-        for i in 0..self.links.out[o].faults.len() {
-            let f = self.links.out[o].faults[i];
-            let fault = &self.plan.faults[f];
-            if !fault.active(now) {
-                continue;
-            }
-            let draw = fault.uniform(channel, seq, hop);
-            let struck = match fault.spec.kind {
-                FaultKind::LinkDelay => {
-                    strike.delay_ns += fault.spec.delay_ns;
-                    true
-                }
-                FaultKind::LinkLoss if draw < fault.spec.probability => {
-                    strike.lost = true;
-                    true
-                }
-                FaultKind::LinkCorrupt if draw < fault.spec.probability => {
-                    // Which bit of which value: further draws of the same event.
-                    let pick = fault.uniform(channel, seq, hop ^ 0x5a5a);
-                    let value = ((pick * len as f64) as usize).min(len.saturating_sub(1));
-                    let bit = (fault.uniform(channel, seq, hop ^ 0xa5a5) * 32.0) as u32 % 32;
-                    strike.corrupt = Some((value, bit));
-                    true
-                }
-                _ => false,
-            };
-            if struck {
-                self.hit(f);
-            }
-        }
-        strike
-    }
-
     pub(super) fn link_free(&mut self, dir: usize) -> Result<(), RunError> {
         let o = self.links.out_of[dir].expect("a link direction of ours");
         let slot = self.links.out[o].crossing.take().expect("a transfer ended");
@@ -688,17 +518,15 @@ impl<S: Service> Core<S> {
     fn free_forwarder(&mut self, channel: usize, hop: usize) -> Result<(), RunError> {
         let upstream = self.plan.channels[channel].dirs[hop - 1];
         self.links.forwarding[upstream] = None;
-        let d = self.plan.dirs[upstream];
+        self.send_credit(upstream, None)
+    }
+
+    /// A credit back over `dir` to its sender, which arrives after the acknowledge: for the
+    /// forwarder's slot (`channel` None) or for one more message of `channel`.
+    fn send_credit(&mut self, dir: usize, channel: Option<usize>) -> Result<(), RunError> {
+        let d = self.plan.dirs[dir];
         let at = self.now + d.ack_ns;
-        self.send(
-            lp_of(d.from),
-            Message::Credit {
-                dir: upstream,
-                channel: None,
-                at,
-            },
-            at,
-        )
+        self.send(lp_of(d.from), Message::Credit { dir, channel, at }, at)
     }
 
     /// A message's transfer into this node ended.
@@ -803,17 +631,7 @@ impl<S: Service> Core<S> {
     /// Tell the last hop's sender of `channel` that it may send one more.
     fn give_credit(&mut self, channel: usize) -> Result<(), RunError> {
         let dir = *self.plan.channels[channel].dirs.last().expect("a hop");
-        let d = self.plan.dirs[dir];
-        let at = self.now + d.ack_ns;
-        self.send(
-            lp_of(d.from),
-            Message::Credit {
-                dir,
-                channel: Some(channel),
-                at,
-            },
-            at,
-        )
+        self.send_credit(dir, Some(channel))
     }
 
     /// `process` executes an input on `channel`; it hears back through

@@ -40,7 +40,7 @@ pub struct CheckArgs {
 
 /// The shipped robot for a joint count.
 pub fn default_robot(joints: usize, topology: &Path) -> Result<PathBuf, CliError> {
-    let file = xpdcs_runtime::config::default_robot_file(joints).ok_or_else(|| {
+    let file = xpdcs_runtime::default_robot_file(joints).ok_or_else(|| {
         CliError::Input(format!(
             "no shipped robot has {joints} joints; pass --robot FILE.urdf"
         ))
@@ -116,8 +116,20 @@ pub fn run(args: &CheckArgs, laws: &Laws) -> Result<(), CliError> {
     // What a run refuses of the network alone (routes too long for a message's hop
     // record, a run too long to keep), refused here with the same message; with the
     // e-stop channels a run has by default.
-    xpdcs_runtime::Plan::new(bound.clone(), &work, args.duration.unwrap_or(10.0), true)
-        .map_err(super::run::run_error)?;
+    let safety = xpdcs_runtime::Safety::defaults(&robot);
+    let spec = xpdcs_runtime::PlanSpec {
+        workload: work,
+        duration_s: args.duration.unwrap_or(10.0),
+        safety: &safety,
+        faults: &[],
+        robot: &robot,
+        source: xpdcs_toml::Source {
+            path: Path::new("(check without --config)"),
+            text: "",
+        },
+        logging: false,
+    };
+    xpdcs_runtime::Plan::new(bound.clone(), spec).map_err(super::run::run_error)?;
     print(args, &bound, &robot, law, &work)
 }
 

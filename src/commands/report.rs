@@ -23,7 +23,7 @@ pub struct ReportArgs {
 }
 
 pub fn run(args: &ReportArgs) -> Result<(), CliError> {
-    let summary = xpdcs_runtime::report::summarize(&args.log)
+    let summary = xpdcs_runtime::summarize_log(&args.log)
         .map_err(|e| CliError::Input(format!("{}: {e}", args.log.display())))?;
     if args.json {
         outln!(

@@ -180,7 +180,7 @@ pub struct NodeArgs {
 }
 
 pub fn node(args: &NodeArgs, laws: &Laws) -> Result<(), CliError> {
-    xpdcs_runtime::lifeline::exit_with_launcher();
+    xpdcs_runtime::exit_with_launcher();
     let (experiment, bound) = load(
         &args.topology,
         &args.config,
@@ -258,7 +258,7 @@ pub fn missing_topology_hint(topology: &Path) -> Result<(), CliError> {
 
 /// `--duration` within the bound of an experiment's `duration_s`.
 pub fn check_duration(d: f64) -> Result<(), CliError> {
-    let bound = xpdcs_runtime::config::DURATION_S;
+    let bound = xpdcs_runtime::DURATION_S;
     if bound.admits(d) {
         Ok(())
     } else {

@@ -354,7 +354,7 @@ pub fn axis_angle_sin_cos(axis: &Vector3<f64>, s: f64, c: f64) -> Matrix3<f64> {
 
 /// A symmetric spatial inertia in 3x3 blocks, `[[a, b], [b^T, c]]`, acting on a motion
 /// (angular w, linear v) as the force (a w + b v, b^T w + c v). Rigid bodies have
-/// b = [h]x and c = m 1; articulated ones any symmetric positive definite matrix.
+/// b = \[h\]x and c = m 1; articulated ones any symmetric positive definite matrix.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArticulatedInertia {
     a: Matrix3<f64>,

@@ -228,7 +228,7 @@ pub fn exec(target: Target, input: &[u8]) -> String {
                 let mut ws = robot.workspace();
                 let mut m = xpdcs_dynamics::nalgebra::DMatrix::zeros(n, n);
                 robot.mass_matrix(&mut ws, &vec![0.1; n], &mut m);
-                let settings = xpdcs_runtime::config::PlantConfig::default();
+                let settings = xpdcs_runtime::PlantConfig::default();
                 let src = xpdcs_toml::Source {
                     path: Path::new("fuzz.toml"),
                     text: "",
@@ -323,7 +323,7 @@ pub fn exec(target: Target, input: &[u8]) -> String {
             let _ = std::fs::create_dir_all(&scratch);
             let recovered = xpdcs_log::recover::recover(input, &scratch.join("fixed.mcap"));
             let _ = std::fs::remove_dir_all(&scratch);
-            let read = match xpdcs_runtime::report::from_log_bytes(Path::new("fuzz.mcap"), input) {
+            let read = match xpdcs_runtime::summarize_log_bytes(Path::new("fuzz.mcap"), input) {
                 Ok(_) => "read".to_string(),
                 Err(e) => outcome(&e),
             };

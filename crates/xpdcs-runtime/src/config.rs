@@ -239,7 +239,9 @@ pub struct ExperimentConfig {
     /// The fault schedule, `[[fault]]` tables.
     #[serde(default)]
     pub fault: Vec<crate::faults::FaultTable>,
-    /// A grid of variations for `xpdcs sweep` (read by xpdcs-sweep; a run ignores it).
+    /// A grid of variations for `xpdcs sweep`: accepted here so that a sweep's file is an
+    /// experiment too; xpdcs-sweep reads it from the file itself, a run ignores it.
+    #[expect(dead_code, reason = "parsed to be accepted, read by xpdcs-sweep")]
     pub sweep: Option<toml::Table>,
 }
 

@@ -14,11 +14,11 @@
 //! event queue inline, conservative synchronisation across threads and processes; both give
 //! the same result to the bit. ARCHITECTURE.md explains it.
 
-pub mod config;
+mod config;
 mod engine;
 mod error;
-pub mod faults;
-pub mod lifeline;
+mod faults;
+mod lifeline;
 mod log;
 mod node;
 mod options;
@@ -26,21 +26,24 @@ mod packet;
 mod plan;
 mod plant;
 mod priority;
-pub mod report;
+mod report;
 mod roles;
 mod run;
-pub mod safety;
+mod safety;
 mod stats;
 mod summary;
 mod transport;
 mod wire;
 
-pub use config::Experiment;
+pub use config::{DURATION_S, Experiment, PlantConfig, default_robot_file};
 pub use error::{ErrorKind, RunError, panic_message};
+pub use lifeline::exit_with_launcher;
 pub use options::{DEFAULT_STALL, IsolationMode, Launcher, Pacing, Progress, RunOptions};
-pub use plan::Plan;
+pub use plan::{Plan, PlanSpec};
 pub use plant::PlantRecord;
+pub use report::{from_log_bytes as summarize_log_bytes, summarize as summarize_log};
 pub use run::{RunOutcome, plan, run, run_planned, serve_node, workload};
+pub use safety::Safety;
 pub use stats::quantile;
 pub use summary::{
     ChannelSummary, Deadlock, FaultRecord, JointSummary, LinkSummary, NodeSummary, Outcome, RunEnd,

@@ -59,14 +59,15 @@ pub struct DirPlan {
     pub ack_ns: Ns,
 }
 
-/// The wiring and timing of one run. Shared by every actor; immutable.
+/// The wiring and timing of one run. Shared by every actor; immutable: made whole by
+/// [`Plan::new`], read through its accessors outside this crate.
 #[derive(Debug, Clone)]
 pub struct Plan {
-    pub topology: BoundTopology,
-    pub clock: Clock,
-    pub workload: Workload,
-    pub channels: Vec<ChannelPlan>,
-    pub dirs: Vec<DirPlan>,
+    pub(crate) topology: BoundTopology,
+    pub(crate) clock: Clock,
+    pub(crate) workload: Workload,
+    pub(crate) channels: Vec<ChannelPlan>,
+    pub(crate) dirs: Vec<DirPlan>,
     /// Samples in the run (t_0 .. t_{cycles-1}); nothing happens at or after `end_ns`.
     pub cycles: u64,
     pub end_ns: Ns,
@@ -99,16 +100,34 @@ pub fn record_bytes_per_cycle(joints: usize, hops_per_channel: impl Iterator<Ite
     (24 * joints + 8 + per_channel) as u64
 }
 
+/// What a plan is made from besides the network.
+#[derive(Debug, Clone)]
+pub struct PlanSpec<'a> {
+    /// What the controller computes each cycle (`crate::workload`).
+    pub workload: Workload,
+    /// The run's length, simulated s: a whole number of periods.
+    pub duration_s: f64,
+    /// The experiment's `[safety]`; its `estop` gives the actuators their e-stop channels.
+    pub safety: &'a crate::safety::Safety,
+    /// The experiment's `[[fault]]`s, their targets still names of the network and robot.
+    pub faults: &'a [crate::faults::FaultSpec],
+    /// The robot, whose joints a fault may name.
+    pub robot: &'a xpdcs_dynamics::Robot,
+    /// The experiment file, which locates a fault's target that names nothing.
+    pub source: xpdcs_toml::Source<'a>,
+    /// The run is logged.
+    pub logging: bool,
+}
+
 impl Plan {
-    /// The plan of a run of `duration_s`, with the actuators' e-stop channels if `estop`.
-    /// Fails, before any actor exists, on what a run cannot carry: a route too long for a
-    /// message's hop record, a run too long to keep.
-    pub fn new(
-        topology: BoundTopology,
-        workload: &Workload,
-        duration_s: f64,
-        estop: bool,
-    ) -> Result<Plan, RunError> {
+    /// The plan of a run on `topology`, in one step: routes and message sizes, the static
+    /// model, the lookahead, the faults' targets resolved. Fails, before any actor exists,
+    /// on what a run cannot carry: a route too long for a message's hop record, a duration
+    /// that is not a whole number of periods, a run too long to keep, a fault that names
+    /// nothing.
+    pub fn new(topology: BoundTopology, spec: PlanSpec) -> Result<Plan, RunError> {
+        let (workload, duration_s) = (&spec.workload, spec.duration_s);
+        let estop = spec.safety.estop;
         let t = &topology.topology;
         let clock = t.clock();
         let mut routes = topology.routes();
@@ -233,18 +252,16 @@ impl Plan {
             cycles,
             predicted,
             lookahead: Vec::new(),
-            logging: false,
+            logging: spec.logging,
             faults: Vec::new(),
-            safety: crate::safety::Safety::none(workload.dof),
+            safety: spec.safety.clone(),
             topology,
         };
         plan.lookahead = plan.lookahead_matrix();
+        let targets = plan.fault_targets();
+        let faults = crate::faults::resolve(spec.faults, &targets, spec.robot, &spec.source)?;
+        plan.faults = faults;
         Ok(plan)
-    }
-
-    pub fn with_logging(mut self, logging: bool) -> Self {
-        self.logging = logging;
-        self
     }
 
     /// Least lookahead of every direct interaction, closed over chains (Floyd-Warshall).
@@ -283,6 +300,16 @@ impl Plan {
         d
     }
 
+    /// Every logical channel: its route, message size and processes.
+    pub fn channels(&self) -> &[ChannelPlan] {
+        &self.channels
+    }
+
+    /// The static model of one cycle (`xpdcs check`'s prediction).
+    pub fn predicted(&self) -> &CycleTiming {
+        &self.predicted
+    }
+
     /// Logical processes: the plant and every transputer.
     pub fn lps(&self) -> usize {
         self.topology.topology.nodes.len() + 1
@@ -313,7 +340,7 @@ impl Plan {
     }
 
     /// What the experiment's faults may name: this plan's link directions and transputers.
-    pub fn fault_targets(&self) -> crate::faults::Targets<'_> {
+    fn fault_targets(&self) -> crate::faults::Targets<'_> {
         crate::faults::Targets {
             topology_file: &self.topology.topology.source,
             links: (0..self.dirs.len()).map(|d| self.dir_label(d)).collect(),

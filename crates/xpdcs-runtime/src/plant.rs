@@ -171,8 +171,8 @@ impl<S: Service> PlantLp<S> {
             .iter()
             .enumerate()
             .map(|(j, input)| (lp_of(plan.actuator(j)), input));
-        let result = crate::transport::take_mail(wires, mail, &plan, |j, from, r, name| {
-            match r.message {
+        let result =
+            crate::transport::take_mail(wires, mail, &plan, |j, from, r, name| match r.message {
                 Message::Drive {
                     joint,
                     tick,
@@ -186,8 +186,7 @@ impl<S: Service> PlantLp<S> {
                     Ok(())
                 }
                 other => Err(RunError::actor(format!("'{name}' carried {other:?}"))),
-            }
-        });
+            });
         self.inputs = inputs;
         result
     }

@@ -15,7 +15,7 @@ use crate::error::{ErrorKind, RunError};
 use crate::node::Transputer;
 use crate::options::{IsolationMode, Launcher, RunOptions};
 use crate::packet::{Done, Final};
-use crate::plan::{Lp, Plan};
+use crate::plan::{Lp, Plan, PlanSpec};
 use crate::plant::{PlantLp, PlantRecord};
 use crate::roles::Role;
 use crate::summary::{Parts, Summary};
@@ -50,22 +50,20 @@ pub fn plan(
     duration_s: f64,
     logging: bool,
 ) -> Result<Arc<Plan>, RunError> {
-    let estop = experiment.safety.estop;
-    let mut plan = Plan::new(
-        topology,
-        &workload(&experiment.controller),
-        duration_s,
-        estop,
-    )?
-    .with_logging(logging);
-    let src = xpdcs_toml::Source {
+    let source = xpdcs_toml::Source {
         path: &experiment.source,
         text: &experiment.text,
     };
-    let targets = plan.fault_targets();
-    let faults = crate::faults::resolve(&experiment.faults, &targets, &experiment.robot, &src)?;
-    plan.faults = faults;
-    plan.safety = experiment.safety.clone();
+    let spec = PlanSpec {
+        workload: workload(&experiment.controller),
+        duration_s,
+        safety: &experiment.safety,
+        faults: &experiment.faults,
+        robot: &experiment.robot,
+        source,
+        logging,
+    };
+    let plan = Plan::new(topology, spec)?;
     if plan.split() && !experiment.controller.splits() {
         return Err(RunError::input(format!(
             "{}: a split controller's adaptation node runs its law's adaptation, but this run's law {} adapts nothing: use --law anlct",

@@ -270,7 +270,7 @@ impl Grid {
         ) {
             (Some(d), _) => vec![d],
             (None, Some(d)) => {
-                let bound = xpdcs_runtime::config::DURATION_S;
+                let bound = xpdcs_runtime::DURATION_S;
                 if let Some(v) = d.get_ref().iter().find(|v| !bound.admits(**v)) {
                     return Err(src.error(
                         span_of(d),
@@ -520,7 +520,7 @@ impl Grid {
                                     false,
                                 )
                                 .map_err(|e| plain(Path::new(&where_), "", e.to_string(), ""))?;
-                                let predicted = &plan.predicted;
+                                let predicted = plan.predicted();
                                 let predicted_cycle_s = predicted.stuck.is_empty().then(|| {
                                     xpdcs_topology::time::seconds(predicted.busy_until_ns)
                                 });

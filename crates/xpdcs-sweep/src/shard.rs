@@ -80,7 +80,7 @@ impl Cost {
         let events_per_cycle = match plan {
             Ok(plan) => {
                 1 + plan
-                    .channels
+                    .channels()
                     .iter()
                     .filter(|c| c.periodic)
                     .map(|c| 1 + (c.hops.len() * c.parts) as u64)

@@ -369,7 +369,7 @@ pub fn remove_scratch() {
 
 /// A plant built from the robot as a run builds it, stepped once.
 fn step_plant(robot: &Robot, settings: &xpdcs_plant::PlantSettings) -> Result<(), String> {
-    let mut plant = xpdcs_plant::Plant::new(robot, settings, 800.0).map_err(|e| e.0)?;
+    let mut plant = xpdcs_plant::Plant::new(robot, settings, 800.0).map_err(|e| e.to_string())?;
     plant.command(0, 1.0);
     plant.advance_period();
     Ok(())

@@ -112,13 +112,31 @@ impl std::fmt::Debug for LogHeader {
     }
 }
 
-/// A log that cannot be written.
+/// A log that cannot be written, by what failed.
 #[derive(Debug, Clone, PartialEq)]
-pub struct LogError(pub String);
+pub enum LogError {
+    /// The file could not be created, written, finished or moved into place.
+    File {
+        /// The log's path (`--out`).
+        path: PathBuf,
+        /// Why, as the file system or the MCAP writer said it.
+        reason: String,
+    },
+    /// The logger thread could not start, stopped after an earlier error, or panicked.
+    Logger(String),
+    /// A record the log cannot hold: a topic it does not have, a message its schema does
+    /// not fit. The run's own records never are one; a caller of this API may hand one.
+    Record(String),
+    /// The live server (`--live`) could not be started.
+    Live(String),
+}
 
 impl std::fmt::Display for LogError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
+        match self {
+            LogError::File { path, reason } => write!(f, "{}: {reason}", path.display()),
+            LogError::Logger(m) | LogError::Record(m) | LogError::Live(m) => f.write_str(m),
+        }
     }
 }
 
@@ -188,7 +206,7 @@ impl Logger {
         let thread = std::thread::Builder::new()
             .name("xpdcs-log".into())
             .spawn(move || writer.run(receiver))
-            .map_err(|e| LogError(format!("cannot start the logger thread: {e}")))?;
+            .map_err(|e| LogError::Logger(format!("cannot start the logger thread: {e}")))?;
         Ok(Logger {
             queue: Some(queue),
             thread: Some(thread),
@@ -200,13 +218,11 @@ impl Logger {
 
     fn send(&self, item: Item) -> Result<(), LogError> {
         let queue = self.queue.as_ref().expect("records come before finish");
-        queue
-            .send(item)
-            .map_err(|_| LogError(format!("{}: the logger stopped", self.path.display())))
+        queue.send(item).map_err(|_| self.stopped())
     }
 
     fn stopped(&self) -> LogError {
-        LogError(format!("{}: the logger stopped", self.path.display()))
+        LogError::Logger(format!("{}: the logger stopped", self.path.display()))
     }
 
     /// Log one sampling instant: `fill` writes a recycled record (waits only if the logger
@@ -247,9 +263,12 @@ impl Logger {
         record: &impl serde::Serialize,
     ) -> Result<(), LogError> {
         if !schema::END_OF_RUN.iter().any(|(t, _)| *t == topic) {
-            return Err(LogError(format!("{topic} is not an end-of-run topic")));
+            return Err(LogError::Record(format!(
+                "{topic} is not an end-of-run topic"
+            )));
         }
-        let value = serde_json::to_value(record).map_err(|e| LogError(format!("{topic}: {e}")))?;
+        let value =
+            serde_json::to_value(record).map_err(|e| LogError::Record(format!("{topic}: {e}")))?;
         self.send(Item::Summary(topic, value))
     }
 
@@ -261,9 +280,10 @@ impl Logger {
         record: &impl serde::Serialize,
     ) -> Result<(), LogError> {
         if !schema::EVENTS.iter().any(|(t, _)| *t == topic) {
-            return Err(LogError(format!("{topic} is not an event topic")));
+            return Err(LogError::Record(format!("{topic} is not an event topic")));
         }
-        let value = serde_json::to_value(record).map_err(|e| LogError(format!("{topic}: {e}")))?;
+        let value =
+            serde_json::to_value(record).map_err(|e| LogError::Record(format!("{topic}: {e}")))?;
         self.send(Item::Event(topic, t_ns, value))
     }
 
@@ -277,7 +297,7 @@ impl Logger {
         match self.thread.take() {
             Some(t) => t
                 .join()
-                .map_err(|_| LogError("the logger thread panicked".into()))?,
+                .map_err(|_| LogError::Logger("the logger thread panicked".into()))?,
             None => Ok(ChannelCounts::new()),
         }
     }

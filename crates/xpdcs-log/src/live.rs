@@ -119,7 +119,7 @@ impl Live {
     /// accepts viewers once [`Live::serve`] has the channels.
     pub(crate) fn bind(address: &LiveAddress) -> Result<Live, LogError> {
         let listener = TcpListener::bind((address.host.as_str(), address.port)).map_err(|e| {
-            LogError(format!(
+            LogError::Live(format!(
                 "--live {address}: cannot serve there ({e}); choose a free HOST:PORT"
             ))
         })?;
@@ -171,12 +171,12 @@ impl Live {
         });
         listener
             .set_nonblocking(true)
-            .map_err(|e| LogError(format!("--live: {e}")))?;
+            .map_err(|e| LogError::Live(format!("--live: {e}")))?;
         let (viewers, accept_shared) = (self.viewers.clone(), shared.clone());
         let acceptor = std::thread::Builder::new()
             .name("xpdcs-live".into())
             .spawn(move || accept(listener, accept_shared, viewers))
-            .map_err(|e| LogError(format!("--live: cannot start the server thread: {e}")))?;
+            .map_err(|e| LogError::Live(format!("--live: cannot start the server thread: {e}")))?;
         self.threads.push(acceptor);
         self.shared = Some(shared);
         Ok(())

@@ -137,7 +137,10 @@ pub(crate) fn partial_path(path: &Path) -> PathBuf {
 }
 
 fn error(path: &Path, e: impl std::fmt::Display) -> LogError {
-    LogError(format!("{}: {e}", path.display()))
+    LogError::File {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    }
 }
 
 /// Virtual ns as the `timestamp` of a message, s.
@@ -215,7 +218,7 @@ impl Writer {
         for (topic, message) in topics {
             let encoding = header.encoding.of(message);
             let data = codec::schema_data(message, encoding)
-                .ok_or_else(|| LogError(format!("{topic}: no schema for {message}")))?;
+                .ok_or_else(|| LogError::Record(format!("{topic}: no schema for {message}")))?;
             let schema_id = match schemas.get(message) {
                 Some(&id) => id,
                 None => {
@@ -304,7 +307,7 @@ impl Writer {
         self.channels
             .iter()
             .find(|c| c.topic == topic)
-            .ok_or_else(|| LogError(format!("{topic} is not a topic of this log")))
+            .ok_or_else(|| LogError::Record(format!("{topic} is not a topic of this log")))
     }
 
     /// One typed message at virtual time `t_ns` (its log and publish time).
@@ -316,7 +319,7 @@ impl Writer {
         // One buffer for every message: encoding allocates nothing once it has grown.
         let mut bytes = std::mem::take(&mut self.buffer);
         let written = codec::encode(message, encoding, &mut bytes)
-            .map_err(|e| error(&self.path, format!("{topic}: {e}")))
+            .map_err(|e| LogError::Record(format!("{topic}: {e}")))
             .and_then(|()| self.write_bytes(topic, t_ns, &bytes));
         self.buffer = bytes;
         written
@@ -337,7 +340,7 @@ impl Writer {
         }
         let mut bytes = std::mem::take(&mut self.buffer);
         let written = codec::encode_value(message, value, encoding, &mut bytes)
-            .map_err(|e| error(&self.path, format!("{topic}: {e}")))
+            .map_err(|e| LogError::Record(format!("{topic}: {e}")))
             .and_then(|()| self.write_bytes(topic, t_ns, &bytes));
         self.buffer = bytes;
         written
@@ -531,14 +534,16 @@ impl Writer {
             return Ok(());
         }
         let (label, links) = self.logical.get(r.channel as usize).ok_or_else(|| {
-            LogError(format!(
+            LogError::Record(format!(
                 "a message of channel {} is not in the header",
                 r.channel
             ))
         })?;
         let hops = r.hops as usize;
         if hops > MAX_HOPS || hops > links.len() {
-            return Err(LogError(format!("a message of {label} with {hops} hops")));
+            return Err(LogError::Record(format!(
+                "a message of {label} with {hops} hops"
+            )));
         }
         let mut m = std::mem::take(&mut self.scratch.message);
         m.timestamp = seconds(r.delivered_ns);
@@ -567,7 +572,7 @@ impl Writer {
 
     fn estimates(&mut self, r: &EstimatesRecord) -> Result<(), LogError> {
         if self.estimates.is_none() {
-            return Err(LogError("estimates for a log without them".into()));
+            return Err(LogError::Record("estimates for a log without them".into()));
         }
         if !self.keeps(schema::PARAMS.0, r.cycle) {
             return Ok(());

@@ -161,7 +161,10 @@ fn both_encodings_carry_the_same_values() {
         wrong["latency_us"] = serde_json::json!(6.7);
         logger.summary(schema::LATENCY.0, &wrong).unwrap();
         let error = logger.finish().unwrap_err();
-        assert!(error.0.contains("latency_us"), "{error}");
+        assert!(
+            matches!(&error, xpdcs_log::LogError::Record(m) if m.contains("latency_us")),
+            "{error}"
+        );
         logs.push(decoded(&path));
         std::fs::remove_file(&path).ok();
     }

@@ -101,7 +101,7 @@ impl DriveParams {
     }
 
     /// Why these parameters cannot be integrated at substep `h`, if they cannot.
-    pub fn check(&self, h: f64) -> Result<(), String> {
+    pub fn check(&self, h: f64) -> Result<(), DriveError> {
         let finite_non_negative = [
             self.viscous,
             self.coulomb,
@@ -119,26 +119,67 @@ impl DriveParams {
             || self.gear_ratio < 1.0
             || self.rotor_inertia < 0.0
         {
-            return Err(
-                "drive parameters must be non-negative (torque_limit > 0, gear_ratio >= 1)".into(),
-            );
+            return Err(DriveError::OutOfRange);
         }
         if self.is_two_mass() {
             if self.stiffness <= 0.0 {
-                return Err("a geared drive with rotor inertia needs a gear stiffness (N m/rad at the link)".into());
+                return Err(DriveError::NoStiffness);
             }
             let omega = (self.stiffness / self.reflected_inertia()).sqrt();
             if omega * h > 0.5 {
-                let needed = (omega * h / 0.5).ceil();
-                return Err(format!(
-                    "the gear's natural frequency {omega:.0} rad/s is too fast for the substep {:.2e} s: use at least {needed}x more substeps",
-                    h
-                ));
+                return Err(DriveError::TooStiff {
+                    omega,
+                    substep_s: h,
+                    factor: (omega * h / 0.5).ceil(),
+                });
             }
         }
         Ok(())
     }
 }
+
+/// Why a drive's parameters cannot be integrated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DriveError {
+    /// A parameter is negative or not a number, the torque limit not positive, or the gear
+    /// ratio below 1.
+    OutOfRange,
+    /// A geared drive with rotor inertia has no gear stiffness.
+    NoStiffness,
+    /// The gear's natural frequency `omega`, rad/s, is too fast for the substep: it needs
+    /// `factor` times more substeps.
+    TooStiff {
+        /// The natural frequency, rad/s.
+        omega: f64,
+        /// The integration substep, s.
+        substep_s: f64,
+        /// How many times more substeps would resolve it.
+        factor: f64,
+    },
+}
+
+impl std::fmt::Display for DriveError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DriveError::OutOfRange => f.write_str(
+                "drive parameters must be non-negative (torque_limit > 0, gear_ratio >= 1)",
+            ),
+            DriveError::NoStiffness => f.write_str(
+                "a geared drive with rotor inertia needs a gear stiffness (N m/rad at the link)",
+            ),
+            DriveError::TooStiff {
+                omega,
+                substep_s,
+                factor,
+            } => write!(
+                f,
+                "the gear's natural frequency {omega:.0} rad/s is too fast for the substep {substep_s:.2e} s: use at least {factor}x more substeps"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for DriveError {}
 
 /// Coulomb friction smoothed over +/- 1 mrad/s, so that a joint at rest does not chatter.
 fn coulomb(level: f64, velocity: f64) -> f64 {

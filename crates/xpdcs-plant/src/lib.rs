@@ -25,7 +25,7 @@ mod arm;
 mod drive;
 
 pub use arm::{AnalyticArm, Arm, ArmModel, RapierArm};
-pub use drive::{Drive, DriveParams, Sensor, SensorParams};
+pub use drive::{Drive, DriveError, DriveParams, Sensor, SensorParams};
 
 use std::collections::VecDeque;
 
@@ -79,11 +79,41 @@ impl PlantSettings {
 
 /// A plant that cannot be built as configured.
 #[derive(Debug, Clone, PartialEq)]
-pub struct PlantError(pub String);
+pub enum PlantError {
+    /// The settings do not give one drive and one sensor per joint.
+    Counts {
+        /// Drives given.
+        drives: usize,
+        /// Sensors given.
+        sensors: usize,
+        /// The robot's joints.
+        joints: usize,
+    },
+    /// The substeps or the rate are not positive.
+    Rate,
+    /// A joint's drive cannot be integrated.
+    Drive {
+        /// The joint's name.
+        joint: String,
+        /// Why.
+        error: DriveError,
+    },
+}
 
 impl std::fmt::Display for PlantError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
+        match self {
+            PlantError::Counts {
+                drives,
+                sensors,
+                joints,
+            } => write!(
+                f,
+                "{drives} drives and {sensors} sensors for {joints} joints"
+            ),
+            PlantError::Rate => f.write_str("substeps and the rate must be positive"),
+            PlantError::Drive { joint, error } => write!(f, "drive of joint '{joint}': {error}"),
+        }
     }
 }
 
@@ -124,21 +154,23 @@ impl Plant {
     pub fn new(robot: &Robot, settings: &PlantSettings, rate_hz: f64) -> Result<Plant, PlantError> {
         let n = robot.dof();
         if settings.drives.len() != n || settings.sensors.len() != n {
-            return Err(PlantError(format!(
-                "{} drives and {} sensors for {n} joints",
-                settings.drives.len(),
-                settings.sensors.len()
-            )));
+            return Err(PlantError::Counts {
+                drives: settings.drives.len(),
+                sensors: settings.sensors.len(),
+                joints: n,
+            });
         }
         if settings.substeps == 0 || !rate_hz.is_finite() || rate_hz <= 0.0 {
-            return Err(PlantError("substeps and the rate must be positive".into()));
+            return Err(PlantError::Rate);
         }
         let clock = Clock::new(rate_hz);
         let period = 1.0 / rate_hz;
         let h = period / settings.substeps as f64;
         for (joint, d) in robot.joints.iter().zip(&settings.drives) {
-            d.check(h)
-                .map_err(|e| PlantError(format!("drive of joint '{}': {e}", joint.name)))?;
+            d.check(h).map_err(|error| PlantError::Drive {
+                joint: joint.name.clone(),
+                error,
+            })?;
         }
         let latches = settings
             .sensors

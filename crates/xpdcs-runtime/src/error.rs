@@ -22,10 +22,27 @@ pub enum ErrorKind {
     Diverged,
 }
 
+/// The typed error a run error comes from, where there is one: what a caller can inspect
+/// beyond the message (the file, line and key of a located defect, for one).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Cause {
+    /// A located defect of the experiment or topology file.
+    Config(xpdcs_toml::ConfigError),
+    /// The plant could not be built as configured.
+    Plant(xpdcs_plant::PlantError),
+    /// The log could not be written.
+    Log(xpdcs_log::LogError),
+}
+
+/// Why a run failed: its kind (the exit code), a message for the user and, where the
+/// failure has one, its typed cause.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunError {
     pub kind: ErrorKind,
     pub message: String,
+    /// Boxed: a run's functions return `Result<_, RunError>` on every event, and the
+    /// cause is rare and large.
+    pub cause: Option<Box<Cause>>,
 }
 
 impl RunError {
@@ -33,6 +50,15 @@ impl RunError {
         RunError {
             kind,
             message: message.into(),
+            cause: None,
+        }
+    }
+
+    /// `message`, with the typed error it comes from.
+    pub fn caused(kind: ErrorKind, message: impl Into<String>, cause: Cause) -> Self {
+        RunError {
+            cause: Some(Box::new(cause)),
+            ..RunError::new(kind, message)
         }
     }
 
@@ -57,7 +83,12 @@ impl RunError {
     }
 
     pub(crate) fn log(e: xpdcs_log::LogError) -> Self {
-        RunError::new(ErrorKind::Log, e.0)
+        RunError::caused(ErrorKind::Log, e.to_string(), Cause::Log(e))
+    }
+
+    /// The plant cannot be built: the experiment's settings are to blame.
+    pub(crate) fn plant(e: xpdcs_plant::PlantError) -> Self {
+        RunError::caused(ErrorKind::Input, e.to_string(), Cause::Plant(e))
     }
 
     /// Whether the user's input is to blame (exit 2) rather than the run (exit 1).
@@ -72,7 +103,22 @@ impl std::fmt::Display for RunError {
     }
 }
 
-impl std::error::Error for RunError {}
+impl std::error::Error for RunError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self.cause.as_deref()? {
+            Cause::Config(e) => Some(e),
+            Cause::Plant(e) => Some(e),
+            Cause::Log(e) => Some(e),
+        }
+    }
+}
+
+/// A located defect of an input file is bad input (exit 2), kept whole.
+impl From<xpdcs_toml::ConfigError> for RunError {
+    fn from(e: xpdcs_toml::ConfigError) -> Self {
+        RunError::caused(ErrorKind::Input, e.to_string(), Cause::Config(e))
+    }
+}
 
 /// The text of a panic's payload (a contained thread or reader panic).
 pub use xpdcs_log::check::panic_message;

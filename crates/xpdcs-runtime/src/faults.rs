@@ -366,15 +366,12 @@ pub fn resolve(
                     target,
                 })
                 .map_err(|(what, place, choices)| {
-                    RunError::input(
-                        src.error(
-                            s.target_span.clone(),
-                            format!("fault[{}].{}", s.index, s.kind.target_key()),
-                            format!("{what} '{}' in {place}", s.target),
-                            format!("name one of: {choices}"),
-                        )
-                        .to_string(),
-                    )
+                    RunError::from(src.error(
+                        s.target_span.clone(),
+                        format!("fault[{}].{}", s.index, s.kind.target_key()),
+                        format!("{what} '{}' in {place}", s.target),
+                        format!("name one of: {choices}"),
+                    ))
                 })
         })
         .collect()
@@ -425,6 +422,39 @@ mod tests {
             },
             target: Target::Dir(0),
         }
+    }
+
+    #[test]
+    fn a_target_that_names_nothing_is_a_located_config_error() {
+        let robot = xpdcs_dynamics::Robot::from_urdf_file(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../configs/robots/gmf_a500.urdf"
+        ))
+        .unwrap();
+        let text = "[[fault]]\nkind = \"link-loss\"\nlink = \"a->b\"\n";
+        let src = Source {
+            path: std::path::Path::new("faults.toml"),
+            text,
+        };
+        let mut spec = fault(1, 0).spec;
+        spec.target_span = Some(text.find("\"a->b\"").unwrap()..text.len() - 1);
+        let targets = Targets {
+            topology_file: std::path::Path::new("star.toml"),
+            links: vec!["ctrl->act0".into()],
+            nodes: vec!["ctrl"],
+        };
+        let e = resolve(&[spec], &targets, &robot, &src).unwrap_err();
+        assert!(e.is_input(), "{e}");
+        let Some(crate::error::Cause::Config(located)) = e.cause.as_deref() else {
+            panic!("not a located error: {e:?}");
+        };
+        assert_eq!(located.key, "fault[0].link");
+        assert_eq!(
+            located.position.map(|p| p.0),
+            Some(3),
+            "line 3: {located:?}"
+        );
+        assert!(located.hint.contains("ctrl->act0"), "{located:?}");
     }
 
     #[test]

@@ -36,7 +36,7 @@ mod transport;
 mod wire;
 
 pub use config::{DURATION_S, Experiment, PlantConfig, default_robot_file};
-pub use error::{ErrorKind, RunError, panic_message};
+pub use error::{Cause, ErrorKind, RunError, panic_message};
 pub use lifeline::exit_with_launcher;
 pub use options::{DEFAULT_STALL, IsolationMode, Launcher, Pacing, Progress, RunOptions};
 pub use plan::{Plan, PlanSpec};

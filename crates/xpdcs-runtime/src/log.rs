@@ -119,9 +119,9 @@ pub fn create(
     };
     // The path is the user's: a log that cannot be created is bad input, found before any
     // cycle runs.
-    Logger::create(path, header).map_err(|e| match e.0.starts_with("--live") {
-        true => RunError::input(e.0),
-        false => RunError::input(format!("{e} (choose a writable --out FILE.mcap)")),
+    Logger::create(path, header).map_err(|e| match e {
+        xpdcs_log::LogError::Live(m) => RunError::input(m),
+        other => RunError::input(format!("{other} (choose a writable --out FILE.mcap)")),
     })
 }
 

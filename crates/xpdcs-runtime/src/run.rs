@@ -208,8 +208,8 @@ struct Actors<'a> {
 impl Actors<'_> {
     fn plant<S: Service>(&self) -> Result<PlantLp<S>, RunError> {
         let e = self.experiment;
-        let plant = Plant::new(&e.robot, &e.plant, self.plan.clock.rate_hz)
-            .map_err(|err| RunError::input(err.to_string()))?;
+        let plant =
+            Plant::new(&e.robot, &e.plant, self.plan.clock.rate_hz).map_err(RunError::plant)?;
         PlantLp::new(
             self.isolation,
             self.plan.clone(),

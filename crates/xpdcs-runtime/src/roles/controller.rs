@@ -45,6 +45,21 @@ use crate::plan::{Plan, Process};
 use crate::safety::MissingState;
 use xpdcs_topology::Ns;
 
+/// Where the controller is in its cycle: the occam sketch's three stages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Stage {
+    /// Before the first cycle.
+    Idle,
+    /// Taking this cycle's inputs (`missing`: what has not come).
+    Gathering,
+    /// The law computes on the CPU; a split controller also hands the adaptation node the
+    /// state. The outputs start when both are done.
+    Computing { law_done: bool, handing_over: bool },
+    /// The torques, and the host's log record, go out (`queued`, `running`); the next
+    /// cycle's inputs begin when the last is done.
+    Sending,
+}
+
 #[derive(Debug)]
 pub struct Control {
     law: Controller,
@@ -69,8 +84,7 @@ pub struct Control {
     /// `seq`: the outputs still to start; `par`: how many are running.
     queued: VecDeque<usize>,
     running: usize,
-    adapting: bool,
-    computed: bool,
+    stage: Stage,
     cycle: u64,
     law_tick: u64,
     last_tick: Option<u64>,
@@ -82,8 +96,6 @@ pub struct Control {
     /// whatever the timeout).
     deadline: Ns,
     timer_out: bool,
-    /// Between the start of a cycle's inputs and its law: taking inputs.
-    gathering: bool,
     /// Per channel: an input executed and not yet taken; a message taken while the
     /// controller was busy, which is the next cycle's.
     pending: Vec<bool>,
@@ -136,8 +148,7 @@ impl Control {
             missing: Vec::with_capacity(n + 2),
             queued: VecDeque::with_capacity(n + 1),
             running: 0,
-            adapting: false,
-            computed: false,
+            stage: Stage::Idle,
             cycle: 0,
             law_tick: 0,
             last_tick: None,
@@ -146,7 +157,6 @@ impl Control {
             timeout_ns: (plan.safety.state_timeout_periods * plan.clock.period_ns()).round() as Ns,
             deadline: 0,
             timer_out: false,
-            gathering: false,
             pending: vec![false; plan.channels.len()],
             early: vec![false; plan.channels.len()],
             fresh: vec![false; n],
@@ -161,7 +171,7 @@ impl Control {
     }
 
     fn begin_inputs<S: Service>(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
-        self.gathering = true;
+        self.stage = Stage::Gathering;
         self.fresh.fill(false);
         self.missing.clear();
         let estimates = if self.cycle > 0 {
@@ -215,11 +225,15 @@ impl Control {
                     self.law.write_estimates(&mut self.estimates);
                     core.log_estimates(self.law_tick, &self.estimates);
                 }
-                self.computed = true;
+                if let Stage::Computing { law_done, .. } = &mut self.stage {
+                    *law_done = true;
+                }
                 self.outputs(core)
             }
             Callback::Output(c) if Some(c) == self.to_adaptation => {
-                self.adapting = false;
+                if let Stage::Computing { handing_over, .. } = &mut self.stage {
+                    *handing_over = false;
+                }
                 self.outputs(core)
             }
             Callback::Output(_) => {
@@ -256,7 +270,7 @@ impl Control {
         } else if Some(c) == self.estimates_in {
             self.law.set_estimates(v);
         }
-        if !self.gathering {
+        if self.stage != Stage::Gathering {
             // Late for its cycle, which went on without it: the next one's.
             self.early[c] = true;
             return Ok(());
@@ -277,7 +291,7 @@ impl Control {
     /// not come, as the policy says.
     fn timed_out<S: Service>(&mut self, cycle: u64, core: &mut Core<S>) -> Result<(), RunError> {
         self.timer_out = false;
-        if !self.gathering {
+        if self.stage != Stage::Gathering {
             return Ok(()); // the next cycle's inputs arm it again
         }
         if cycle != self.cycle {
@@ -293,7 +307,6 @@ impl Control {
         self.missing.clear();
         if self.policy == MissingState::Skip {
             // No law, no commands: the motors hold theirs.
-            self.gathering = false;
             self.cycle += 1;
             return self.begin_inputs(core);
         }
@@ -301,7 +314,10 @@ impl Control {
     }
 
     fn compute<S: Service>(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
-        self.gathering = false;
+        self.stage = Stage::Computing {
+            law_done: false,
+            handing_over: self.to_adaptation.is_some(),
+        };
         let plan = core.plan.clone();
         let tick = self.law_tick_now();
         for (u, fresh) in self.used.iter_mut().zip(&self.fresh) {
@@ -351,7 +367,6 @@ impl Control {
                 self.out[3 * n + j] = self.setpoints[j].velocity;
                 self.out[4 * n + j] = self.setpoints[j].acceleration;
             }
-            self.adapting = true;
             core.output(Process::Control, c, tick, &self.out[..5 * n])?;
         }
         let flops = plan.workload.controller_flops(plan.split());
@@ -383,10 +398,14 @@ impl Control {
     }
 
     fn outputs<S: Service>(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
-        if !self.computed || self.adapting {
+        let ready = Stage::Computing {
+            law_done: true,
+            handing_over: false,
+        };
+        if self.stage != ready {
             return Ok(());
         }
-        self.computed = false;
+        self.stage = Stage::Sending;
         self.queued.clear();
         self.queued.extend(&self.torques);
         self.queued.extend(self.host_log);

@@ -154,106 +154,40 @@ pub(crate) fn run<S: Service>(
     logger: Option<&Logger>,
 ) -> Result<Ending, RunError> {
     let lps = plan.lps();
-    let mut records = Records {
+    let mut engine = Engine {
+        plan,
+        plant,
+        net,
+        schedule,
         logger,
-        estimates: vec![0.0; plan.workload.estimate_values],
-    };
-    let mut next = vec![0; lps];
-    let mut last = vec![0; lps];
-    // Per LP, who may have sent it something: its inputs from anyone else are empty.
-    let mut mail = vec![u64::MAX; lps];
-    let mut grants: Vec<(Lp, Ns)> = Vec::with_capacity(lps);
-    let mut reports: Vec<(Lp, Done)> = Vec::with_capacity(lps);
-    let mut pace = (pacing == Pacing::Realtime).then(|| Pace {
-        start: Instant::now(),
-        next: 0,
-    });
-    let mut rounds: u64 = 0;
-    let mut settle = Settle { next_ns: 0 };
-    let result = loop {
-        rounds += 1;
-        if rounds.is_multiple_of(64) && crate::transport::termination_requested() {
-            break Err(interrupted(plan, plant.ticks()));
-        }
-        let limit = plan
-            .end_ns
-            .min(pace.as_ref().map_or(NEVER, |p| p.cap(plan)));
-        grants.clear();
-        match schedule {
-            Schedule::Sequential => {
-                let lp = (0..lps).min_by_key(|&i| (next[i], i)).expect("a plant");
-                if next[lp] < limit {
-                    grants.push((lp, next[lp] + 1));
-                }
-            }
-            Schedule::Conservative => {
-                for i in 0..lps {
-                    let horizon = (0..lps)
-                        .map(|j| next[j].saturating_add(plan.lookahead[j][i]))
-                        .min()
-                        .unwrap_or(NEVER)
-                        .min(limit);
-                    if next[i] < horizon {
-                        grants.push((i, horizon));
-                    }
-                }
-            }
-        }
-        if grants.is_empty() {
-            let earliest = next.iter().copied().min().unwrap_or(NEVER);
-            if earliest >= plan.end_ns {
-                break Ok(None);
-            }
-            match &mut pace {
-                Some(p) => {
-                    p.release(plan, plant, net)?;
-                    continue;
-                }
-                None => {
-                    break Err(RunError::new(
-                        ErrorKind::Stalled,
-                        "the engine found nothing to advance (a lookahead of zero?)",
-                    ));
-                }
-            }
-        }
-        if let Err(e) = step(
-            &grants,
-            &mut mail,
-            plant,
-            net,
+        records: Records {
             logger,
-            &mut records,
-            &mut reports,
-        ) {
-            break Err(e);
-        }
-        // Each LP's own report first, then what the others sent it: a message in flight
-        // is an event of its receiver.
-        for (lp, done) in &reports {
-            next[*lp] = done.next;
-            last[*lp] = done.last;
-        }
-        for (from, done) in &reports {
-            for &(to, at) in done.sent() {
-                next[to] = next[to].min(at);
-            }
-            let bits = done.mailed;
-            for (lp, m) in mail.iter_mut().enumerate() {
-                if bits & crate::packet::mail_bit(lp) != 0 {
-                    *m |= crate::packet::mail_bit(*from);
-                }
-            }
-        }
-        if let Some(log) = logger {
-            settle.advance(plan, &next, log)?;
-        }
-        if (1..lps).all(|lp| next[lp] == NEVER) {
-            let at = (1..lps).map(|lp| last[lp]).max().unwrap_or(0);
-            break Ok(Some(at));
+            estimates: vec![0.0; plan.workload.estimate_values],
+        },
+        frontier: Frontier::new(lps),
+        pace: (pacing == Pacing::Realtime).then(|| Pace {
+            start: Instant::now(),
+            next: 0,
+        }),
+        settle: Settle { next_ns: 0 },
+        grants: Vec::with_capacity(lps),
+        reports: Vec::with_capacity(lps),
+        rounds: 0,
+    };
+    let ended = loop {
+        match engine.round() {
+            Ok(Flow::Go) => {}
+            Ok(Flow::End(deadlock_at)) => break Ok(deadlock_at),
+            Err(e) => break Err(e),
         }
     };
-    let deadlock_at = match result {
+    let Engine {
+        plant,
+        net,
+        mut records,
+        ..
+    } = engine;
+    let deadlock_at = match ended {
         Ok(d) => d,
         Err(e) => {
             // Stop the transputers whatever happened; the first failure is the report.
@@ -265,6 +199,184 @@ pub(crate) fn run<S: Service>(
     let finals = net.stop(&mut records)?;
     let deadlock = deadlock_at.map(|at| deadlock(plan, at, &finals));
     Ok(Ending { deadlock, finals })
+}
+
+/// What a round tells the loop.
+enum Flow {
+    /// Go on.
+    Go,
+    /// The run is over: at its end (None), or deadlocked after the instant given.
+    End(Option<Ns>),
+}
+
+/// The event loop's state between rounds.
+struct Engine<'a, S: Service> {
+    plan: &'a Plan,
+    plant: &'a mut PlantLp<S>,
+    net: &'a mut dyn Network,
+    schedule: Schedule,
+    logger: Option<&'a Logger>,
+    records: Records<'a>,
+    frontier: Frontier,
+    pace: Option<Pace>,
+    settle: Settle,
+    grants: Vec<(Lp, Ns)>,
+    reports: Vec<(Lp, Done)>,
+    rounds: u64,
+}
+
+impl<S: Service> Engine<'_, S> {
+    /// One round of the emulation, its stages in order: who may advance how far; they
+    /// advance (the transputers on their threads, the plant here) and report; their next
+    /// events and the mail in flight; how far the log may be written; whether all is quiet.
+    fn round(&mut self) -> Result<Flow, RunError> {
+        self.rounds += 1;
+        if self.rounds.is_multiple_of(64) && crate::transport::termination_requested() {
+            return Err(interrupted(self.plan, self.plant.ticks()));
+        }
+        let limit = self.limit();
+        self.frontier
+            .grants(self.plan, self.schedule, limit, &mut self.grants);
+        if self.grants.is_empty() {
+            return self.nothing_to_advance();
+        }
+        self.advance()?;
+        self.frontier.absorb(&self.reports);
+        if let Some(log) = self.logger {
+            self.settle.advance(self.plan, &self.frontier.next, log)?;
+        }
+        Ok(match self.frontier.quiet() {
+            Some(last) => Flow::End(Some(last)),
+            None => Flow::Go,
+        })
+    }
+
+    /// The granted LPs advance to their horizons, the transputers where the isolation mode
+    /// runs them and the plant on this thread meanwhile; their reports.
+    fn advance(&mut self) -> Result<(), RunError> {
+        let mut plant_horizon = None;
+        for &(lp, horizon) in &self.grants {
+            let mailed = std::mem::take(&mut self.frontier.mail[lp]);
+            if lp == PLANT {
+                plant_horizon = Some((horizon, mailed));
+            } else {
+                self.net.grant(lp, horizon, mailed, &mut self.records)?;
+            }
+        }
+        self.reports.clear();
+        if let Some((horizon, mailed)) = plant_horizon {
+            let done = self.plant.advance(horizon, self.logger, mailed)?;
+            self.reports.push((PLANT, done));
+        }
+        self.net.collect(&mut self.reports, &mut self.records)
+    }
+
+    /// Nothing may happen at or after this instant yet: the run's end, or with realtime
+    /// pacing the next sampling instant still to be released.
+    fn limit(&self) -> Ns {
+        let release = self.pace.as_ref().map_or(NEVER, |p| p.cap(self.plan));
+        self.plan.end_ns.min(release)
+    }
+
+    /// No LP may advance: the run is over, the next sample is due in wall time, or the
+    /// engine is stuck.
+    fn nothing_to_advance(&mut self) -> Result<Flow, RunError> {
+        if self.frontier.earliest() >= self.plan.end_ns {
+            return Ok(Flow::End(None));
+        }
+        match &mut self.pace {
+            Some(p) => {
+                p.release(self.plan, self.plant, self.net)?;
+                Ok(Flow::Go)
+            }
+            None => Err(RunError::new(
+                ErrorKind::Stalled,
+                "the engine found nothing to advance (a lookahead of zero?)",
+            )),
+        }
+    }
+}
+
+/// What the engine knows of every LP between rounds.
+struct Frontier {
+    /// Its next event, or NEVER.
+    next: Vec<Ns>,
+    /// Its last activity.
+    last: Vec<Ns>,
+    /// Who may have sent it something since its last grant ([`crate::packet::mail_bit`]s):
+    /// its inputs from anyone else are empty.
+    mail: Vec<u64>,
+}
+
+impl Frontier {
+    fn new(lps: usize) -> Self {
+        Frontier {
+            next: vec![0; lps],
+            last: vec![0; lps],
+            mail: vec![u64::MAX; lps],
+        }
+    }
+
+    /// Who may advance, and to which horizon (exclusive), before `limit`.
+    fn grants(&self, plan: &Plan, schedule: Schedule, limit: Ns, out: &mut Vec<(Lp, Ns)>) {
+        out.clear();
+        let next = &self.next;
+        let lps = next.len();
+        match schedule {
+            Schedule::Sequential => {
+                let lp = (0..lps).min_by_key(|&i| (next[i], i)).expect("a plant");
+                if next[lp] < limit {
+                    out.push((lp, next[lp] + 1));
+                }
+            }
+            Schedule::Conservative => {
+                for i in 0..lps {
+                    let horizon = (0..lps)
+                        .map(|j| next[j].saturating_add(plan.lookahead[j][i]))
+                        .min()
+                        .unwrap_or(NEVER)
+                        .min(limit);
+                    if next[i] < horizon {
+                        out.push((i, horizon));
+                    }
+                }
+            }
+        }
+    }
+
+    /// Each LP's own report first, then what the others sent it: a message in flight is
+    /// an event of its receiver.
+    fn absorb(&mut self, reports: &[(Lp, Done)]) {
+        for (lp, done) in reports {
+            self.next[*lp] = done.next;
+            self.last[*lp] = done.last;
+        }
+        for (from, done) in reports {
+            for &(to, at) in done.sent() {
+                self.next[to] = self.next[to].min(at);
+            }
+            let bits = done.mailed;
+            for (lp, m) in self.mail.iter_mut().enumerate() {
+                if bits & crate::packet::mail_bit(lp) != 0 {
+                    *m |= crate::packet::mail_bit(*from);
+                }
+            }
+        }
+    }
+
+    /// The earliest pending event of any LP.
+    fn earliest(&self) -> Ns {
+        self.next.iter().copied().min().unwrap_or(NEVER)
+    }
+
+    /// Every transputer idle for good (every process blocked, no timer): the instant of
+    /// the last activity.
+    fn quiet(&self) -> Option<Ns> {
+        let lps = self.next.len();
+        (1..lps)
+            .all(|lp| self.next[lp] == NEVER)
+            .then(|| (1..lps).map(|lp| self.last[lp]).max().unwrap_or(0))
+    }
 }
 
 /// Tells the logger how far every delivery has come, once a period: it holds each sample
@@ -290,33 +402,6 @@ impl Settle {
         };
         Ok(())
     }
-}
-
-/// One round: the granted transputers and the plant advance; their reports.
-fn step<S: Service>(
-    grants: &[(Lp, Ns)],
-    mail: &mut [u64],
-    plant: &mut PlantLp<S>,
-    net: &mut dyn Network,
-    logger: Option<&Logger>,
-    records: &mut Records,
-    reports: &mut Vec<(Lp, Done)>,
-) -> Result<(), RunError> {
-    let mut plant_horizon = None;
-    for &(lp, horizon) in grants {
-        let mailed = std::mem::take(&mut mail[lp]);
-        if lp == PLANT {
-            plant_horizon = Some((horizon, mailed));
-        } else {
-            net.grant(lp, horizon, mailed, records)?;
-        }
-    }
-    reports.clear();
-    // The plant on this thread while the transputers run on theirs.
-    if let Some((horizon, mailed)) = plant_horizon {
-        reports.push((PLANT, plant.advance(horizon, logger, mailed)?));
-    }
-    net.collect(reports, records)
 }
 
 fn interrupted(plan: &Plan, ticks: u64) -> RunError {

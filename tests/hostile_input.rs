@@ -438,6 +438,25 @@ fn damaged_and_crafted_logs_are_named_errors() {
         .unwrap();
     assert!(made.success());
     report_fails(&fifo, "not a regular file");
+    // Every reader of logs names the file it cannot read.
+    for command in [
+        &["export", "/dev/zero", "--csv", "/tmp/xpdcs-never-written"][..],
+        &[
+            "recover",
+            "/dev/zero",
+            "-o",
+            "/tmp/xpdcs-never-written.mcap",
+        ][..],
+        &["report", "/dev/zero", "--plot", "/tmp/xpdcs-never-written"][..],
+    ] {
+        let out = xpdcs(command);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{command:?}: {err}");
+        assert!(
+            err.contains("/dev/zero: cannot read the file: it is not a regular file"),
+            "{command:?}: {err}"
+        );
+    }
     for rate in ["0", "NaN", "-800"] {
         report_fails(
             &write("crafted.mcap", &crafted(rate)),

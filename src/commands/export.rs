@@ -30,8 +30,7 @@ pub fn run(args: &ExportArgs) -> Result<(), CliError> {
             args.csv.display()
         )));
     }
-    let bytes =
-        xpdcs_files::read(&args.log, xpdcs_files::MAX_LOG_BYTES).map_err(CliError::Input)?;
+    let bytes = super::read_log(&args.log)?;
     let writer = Writer {
         command: "export",
         flag: "--csv",

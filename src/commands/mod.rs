@@ -34,6 +34,12 @@ pub mod sweep;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+/// A log's bytes, whole (at most [`xpdcs_files::MAX_LOG_BYTES`]); an error names the file.
+pub fn read_log(log: &Path) -> Result<Vec<u8>, CliError> {
+    xpdcs_files::read(log, xpdcs_files::MAX_LOG_BYTES)
+        .map_err(|e| CliError::Input(format!("{}: {e}", log.display())))
+}
+
 /// A shipped file by its path in the repository, looked up from the working directory and
 /// from the topology's own checkout (so `run` and `check` work from anywhere in one).
 pub fn shipped(relative: &Path, topology: &Path) -> Option<PathBuf> {

@@ -22,8 +22,7 @@ pub fn run(args: &RecoverArgs) -> Result<(), CliError> {
         inputs: &[&args.log],
     };
     super::output::file(&writer, &args.out)?;
-    let bytes =
-        xpdcs_files::read(&args.log, xpdcs_files::MAX_LOG_BYTES).map_err(CliError::Input)?;
+    let bytes = super::read_log(&args.log)?;
     let r = xpdcs_log::recover::recover(&bytes, &args.out)
         .map_err(|e| CliError::Input(format!("{}: {e}", args.log.display())))?;
     let seconds = r.last_log_time.saturating_sub(xpdcs_log::EPOCH_NS) as f64 * 1e-9;

@@ -71,7 +71,7 @@ impl Traces {
 
 /// Draw the quick-look figures of a log `summarize` has already checked.
 fn plot(log: &Path, dir: &Path) -> Result<Vec<PathBuf>, CliError> {
-    let bytes = xpdcs_files::read(log, xpdcs_files::MAX_LOG_BYTES).map_err(CliError::Input)?;
+    let bytes = super::read_log(log)?;
     std::fs::create_dir_all(dir)
         .map_err(|e| CliError::Input(format!("--plot {}: {e}", dir.display())))?;
     let (mut error, mut torque, mut latency) =

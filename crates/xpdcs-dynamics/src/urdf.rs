@@ -36,17 +36,16 @@ impl Robot {
     /// Load and validate a URDF file.
     pub fn from_urdf_file(path: impl AsRef<Path>) -> Result<Robot, UrdfError> {
         let path = path.as_ref();
-        let text =
-            xpdcs_files::read_text(path, xpdcs_files::MAX_URDF_BYTES).map_err(|message| {
-                UrdfError::new(
-                    Kind::Io,
-                    path,
-                    None,
-                    "",
-                    message,
-                    "check the path; robot files ship in configs/robots/",
-                )
-            })?;
+        let text = xpdcs_files::read_text(path, xpdcs_files::MAX_URDF_BYTES).map_err(|e| {
+            UrdfError::new(
+                Kind::Io,
+                path,
+                None,
+                "",
+                e.to_string(),
+                "check the path; robot files ship in configs/robots/",
+            )
+        })?;
         Robot::from_urdf_str(&text, path)
     }
 

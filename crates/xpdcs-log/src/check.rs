@@ -186,7 +186,7 @@ pub fn contained<T>(f: impl FnOnce() -> T) -> Result<T, String> {
 }
 
 /// Read a log file whole: a regular file of at most [`xpdcs_files::MAX_LOG_BYTES`].
-pub fn read_file(path: &std::path::Path) -> Result<Vec<u8>, String> {
+pub fn read_file(path: &std::path::Path) -> Result<Vec<u8>, xpdcs_files::ReadError> {
     xpdcs_files::read(path, xpdcs_files::MAX_LOG_BYTES)
 }
 

@@ -16,7 +16,7 @@ use crate::summary::{ChannelSummary, JointSummary, LinkSummary, NodeSummary, Run
 
 /// The summary of the log at `log`; the error says what is wrong with the file.
 pub fn summarize(log: &Path) -> Result<Summary, String> {
-    let bytes = xpdcs_log::check::read_file(log)?;
+    let bytes = xpdcs_log::check::read_file(log).map_err(|e| e.to_string())?;
     from_log_bytes(log, &bytes)
 }
 

@@ -239,7 +239,8 @@ impl ShardManifest {
         if !path.is_file() {
             return Ok(None);
         }
-        let text = xpdcs_files::read_text(&path, 64 << 20)?;
+        let text = xpdcs_files::read_text(&path, 64 << 20)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
         let manifest: ShardManifest = serde_json::from_str(&text).map_err(|e| {
             format!(
                 "{}: not a shard's manifest ({e}); a shard directory is what `xpdcs sweep --shard K/N --out DIR` wrote",
@@ -328,7 +329,8 @@ pub fn stored_cells(
             cells.push(None);
             continue;
         }
-        let text = xpdcs_files::read_text(&path, 1 << 30)?;
+        let text = xpdcs_files::read_text(&path, 1 << 30)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
         let stored: StoredCell = serde_json::from_str(&text).map_err(|e| {
             format!(
                 "{}: damaged ({e}); delete it and rerun the shard with --resume",

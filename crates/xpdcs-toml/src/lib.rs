@@ -110,11 +110,11 @@ pub fn unspanned<T>(value: T) -> Spanned<T> {
 
 /// Read a whole file, as a [`ConfigError`] if it cannot be read.
 pub fn read(path: &Path, what: &str) -> Result<String, ConfigError> {
-    xpdcs_files::read_text(path, xpdcs_files::MAX_TOML_BYTES).map_err(|message| ConfigError {
+    xpdcs_files::read_text(path, xpdcs_files::MAX_TOML_BYTES).map_err(|e| ConfigError {
         file: path.to_path_buf(),
         position: None,
         key: String::new(),
-        message,
+        message: e.to_string(),
         hint: format!("check the path; {what}"),
     })
 }

@@ -41,9 +41,12 @@ pub fn run(args: &ExportArgs) -> Result<(), CliError> {
     let mut approve = |name: &str| match output::may_write_in(&writer, &args.csv, &manifest, name) {
         Ok(_) => Ok(()),
         Err(e) => {
-            let message = e.to_string();
+            let reason = e.to_string();
             refused = Some(e);
-            Err(message)
+            Err(xpdcs_log::ReadError::Output {
+                path: args.csv.join(name),
+                reason,
+            })
         }
     };
     let exported =

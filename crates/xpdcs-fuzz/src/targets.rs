@@ -325,14 +325,14 @@ pub fn exec(target: Target, input: &[u8]) -> String {
             let _ = std::fs::remove_dir_all(&scratch);
             let read = match xpdcs_runtime::summarize_log_bytes(Path::new("fuzz.mcap"), input) {
                 Ok(_) => "read".to_string(),
-                Err(e) => outcome(&e),
+                Err(e) => outcome(&e.to_string()),
             };
             match (read.as_str(), exported, recovered) {
                 ("read", Ok(_), Ok(_)) => read,
                 (_, exported, recovered) => format!(
                     "{read}; export {}; recover {}",
-                    exported.map_or_else(|e| outcome(&e), |_| "ok".into()),
-                    recovered.map_or_else(|e| outcome(&e), |_| "ok".into())
+                    exported.map_or_else(|e| outcome(&e.to_string()), |_| "ok".into()),
+                    recovered.map_or_else(|e| outcome(&e.to_string()), |_| "ok".into())
                 ),
             }
         }

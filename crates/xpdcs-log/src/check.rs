@@ -172,17 +172,12 @@ pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
 /// Run `f`, a reader of a file [`check`] passed, turning a panic into its message, quietly:
 /// the mcap crate's readers still assume what the check cannot prove, and their panic on a
 /// crafted file is that file's error, not a crash.
-pub fn contained<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+pub fn contained<T>(f: impl FnOnce() -> T) -> Result<T, crate::ReadError> {
     let hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
     std::panic::set_hook(hook);
-    result.map_err(|payload| {
-        format!(
-            "corrupted: the MCAP reader failed on it ({})",
-            panic_message(payload.as_ref())
-        )
-    })
+    result.map_err(|payload| crate::ReadError::Reader(panic_message(payload.as_ref())))
 }
 
 /// Read a log file whole: a regular file of at most [`xpdcs_files::MAX_LOG_BYTES`].

@@ -181,9 +181,9 @@ fn to_value<M: prost::Message + Default + serde::Serialize>(data: &[u8]) -> Resu
 
 /// A message of an MCAP log as JSON, from either encoding, by its channel's encoding and
 /// schema name.
-pub fn decode(message: &mcap::Message) -> Result<Value, String> {
+pub fn decode(message: &mcap::Message) -> Result<Value, crate::ReadError> {
     let channel = &message.channel;
-    let fail = |e: String| format!("{}: {e}", channel.topic);
+    let fail = |e: String| crate::ReadError::Content(format!("{}: {e}", channel.topic));
     match channel.message_encoding.as_str() {
         "json" => serde_json::from_slice(&message.data).map_err(|e| fail(e.to_string())),
         "cdr" => {

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 
-use crate::EPOCH_NS;
+use crate::{EPOCH_NS, ReadError};
 
 /// What one topic's CSV holds.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -77,8 +77,8 @@ fn field(text: &str) -> String {
 }
 
 /// Every message of a checked log, or the reader's error.
-fn messages(bytes: &[u8]) -> Result<mcap::MessageStream<'_>, String> {
-    mcap::MessageStream::new(bytes).map_err(|e| e.to_string())
+fn messages(bytes: &[u8]) -> Result<mcap::MessageStream<'_>, ReadError> {
+    mcap::MessageStream::new(bytes).map_err(|e| ReadError::Content(e.to_string()))
 }
 
 /// The columns of each topic, in the order first seen, and its message count.
@@ -93,13 +93,13 @@ pub fn to_csv(
     bytes: &[u8],
     dir: &Path,
     topics: Option<&[String]>,
-    approve: &mut dyn FnMut(&str) -> Result<(), String>,
-) -> Result<Vec<Exported>, String> {
-    crate::check::check(bytes).map_err(|e| e.to_string())?;
+    approve: &mut dyn FnMut(&str) -> Result<(), ReadError>,
+) -> Result<Vec<Exported>, ReadError> {
+    crate::check::check(bytes)?;
     let mut columns: Columns = BTreeMap::new();
     let mut fields = Vec::new();
     for message in messages(bytes)? {
-        let message = message.map_err(|e| e.to_string())?;
+        let message = message.map_err(|e| ReadError::Content(e.to_string()))?;
         let topic = message.channel.topic.clone();
         let entry = columns.entry(topic).or_default();
         entry.2 += 1;
@@ -116,10 +116,10 @@ pub fn to_csv(
         && let Some(missing) = wanted.iter().find(|t| !columns.contains_key(*t))
     {
         let known: Vec<&str> = columns.keys().map(String::as_str).collect();
-        return Err(format!(
+        return Err(ReadError::Content(format!(
             "the log has no topic '{missing}'; its topics: {}",
             known.join(", ")
-        ));
+        )));
     }
     let keep = |topic: &str| topics.is_none_or(|t| t.iter().any(|w| w == topic));
     let mut taken: std::collections::HashSet<String> = std::collections::HashSet::new();
@@ -136,20 +136,19 @@ pub fn to_csv(
         approve(&name)?;
         planned.push((topic, names, name));
     }
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(|e| written(dir, e))?;
     let mut files: HashMap<String, (std::io::BufWriter<std::fs::File>, PathBuf)> = HashMap::new();
     for (topic, names, name) in planned {
         let path = dir.join(format!(".{name}.partial-{}", std::process::id()));
-        let file = std::fs::File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let file = std::fs::File::create(&path).map_err(|e| written(&path, e))?;
         let mut out = std::io::BufWriter::new(file);
         let header: Vec<String> = names.iter().map(|n| field(n)).collect();
-        writeln!(out, "time_s,{}", header.join(","))
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+        writeln!(out, "time_s,{}", header.join(",")).map_err(|e| written(&path, e))?;
         files.insert(topic.clone(), (out, path));
     }
     let mut row: Vec<String> = Vec::new();
     for message in messages(bytes)? {
-        let message = message.map_err(|e| e.to_string())?;
+        let message = message.map_err(|e| ReadError::Content(e.to_string()))?;
         let Some((out, path)) = files.get_mut(&message.channel.topic) else {
             continue;
         };
@@ -170,12 +169,11 @@ pub fn to_csv(
             t % 1_000_000_000,
             row.join(",")
         )
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+        .map_err(|e| written(path, e))?;
     }
     let mut exported = Vec::new();
     for (topic, (mut out, partial)) in files {
-        out.flush()
-            .map_err(|e| format!("{}: {e}", partial.display()))?;
+        out.flush().map_err(|e| written(&partial, e))?;
         let name = partial
             .file_name()
             .and_then(|n| n.to_str())
@@ -184,7 +182,7 @@ pub fn to_csv(
             .map(|(n, _)| n.to_string())
             .expect("named above");
         let path = dir.join(name);
-        std::fs::rename(&partial, &path).map_err(|e| format!("{}: {e}", path.display()))?;
+        std::fs::rename(&partial, &path).map_err(|e| written(&path, e))?;
         let (names, _, rows) = &columns[&topic];
         exported.push(Exported {
             topic,
@@ -197,8 +195,16 @@ pub fn to_csv(
     Ok(exported)
 }
 
-fn parse(message: &mcap::Message<'_>) -> Result<Value, String> {
-    crate::decode(message).map_err(|e| format!("topic {e}"))
+fn parse(message: &mcap::Message<'_>) -> Result<Value, ReadError> {
+    crate::decode(message).map_err(|e| ReadError::Content(format!("topic {e}")))
+}
+
+/// `path`, of the export, could not be written.
+fn written(path: &Path, e: std::io::Error) -> ReadError {
+    ReadError::Output {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    }
 }
 
 #[cfg(test)]

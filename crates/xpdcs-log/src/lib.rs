@@ -14,6 +14,7 @@
 
 pub mod check;
 pub mod codec;
+mod error;
 pub mod export;
 pub mod live;
 mod proto;
@@ -29,6 +30,7 @@ use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
 pub use codec::{Encoding, decode};
+pub use error::{LogError, ReadError};
 pub use live::LiveAddress;
 pub use records::{EstimatesRecord, MAX_HOPS, MessageRecord, NONE, TickRecord};
 use writer::{Item, Returns, Writer};
@@ -112,49 +114,22 @@ impl std::fmt::Debug for LogHeader {
     }
 }
 
-/// A log that cannot be written, by what failed.
-#[derive(Debug, Clone, PartialEq)]
-pub enum LogError {
-    /// The file could not be created, written, finished or moved into place.
-    File {
-        /// The log's path (`--out`).
-        path: PathBuf,
-        /// Why, as the file system or the MCAP writer said it.
-        reason: String,
-    },
-    /// The logger thread could not start, stopped after an earlier error, or panicked.
-    Logger(String),
-    /// A record the log cannot hold: a topic it does not have, a message its schema does
-    /// not fit. The run's own records never are one; a caller of this API may hand one.
-    Record(String),
-    /// The live server (`--live`) could not be started.
-    Live(String),
-}
-
-impl std::fmt::Display for LogError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            LogError::File { path, reason } => write!(f, "{}: {reason}", path.display()),
-            LogError::Logger(m) | LogError::Record(m) | LogError::Live(m) => f.write_str(m),
-        }
-    }
-}
-
-impl std::error::Error for LogError {}
-
 /// The run's metadata record (`xpdcs.run`) of a finished log.
-pub fn run_metadata(bytes: &[u8]) -> Result<BTreeMap<String, String>, String> {
+pub fn run_metadata(bytes: &[u8]) -> Result<BTreeMap<String, String>, ReadError> {
+    let content = |m: String| ReadError::Content(m);
     let summary = mcap::Summary::read(bytes)
-        .map_err(|e| format!("the file was not finished or is damaged ({e}): a run killed before it could close its log leaves its complete chunks readable by a streaming MCAP reader"))?
-        .ok_or_else(|| "the file was not finished (no summary section): the run was killed before it could close its log; its complete chunks are still readable by a streaming MCAP reader".to_string())?;
+        .map_err(|e| content(format!("the file was not finished or is damaged ({e}): a run killed before it could close its log leaves its complete chunks readable by a streaming MCAP reader")))?
+        .ok_or_else(|| content("the file was not finished (no summary section): the run was killed before it could close its log; its complete chunks are still readable by a streaming MCAP reader".to_string()))?;
     for index in &summary.metadata_indexes {
         if index.name == "xpdcs.run" {
-            let record =
-                mcap::read::metadata(bytes, index).map_err(|e| format!("metadata: {e}"))?;
+            let record = mcap::read::metadata(bytes, index)
+                .map_err(|e| content(format!("metadata: {e}")))?;
             return Ok(record.metadata);
         }
     }
-    Err("no xpdcs.run metadata: is this an xpdcs run log?".to_string())
+    Err(content(
+        "no xpdcs.run metadata: is this an xpdcs run log?".to_string(),
+    ))
 }
 
 /// Messages written per channel topic.

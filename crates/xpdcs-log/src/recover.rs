@@ -13,6 +13,8 @@ use std::path::Path;
 use mcap::read::{ChunkFlattener, Options};
 use mcap::records::Record;
 
+use crate::ReadError;
+
 /// What a recovery kept, and where the original stopped being readable.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Recovered {
@@ -23,17 +25,21 @@ pub struct Recovered {
     pub damage: Option<String>,
 }
 
-fn error(path: &Path, e: impl std::fmt::Display) -> String {
-    format!("{}: {e}", path.display())
+/// `out` could not be written.
+fn error(out: &Path, e: impl std::fmt::Display) -> ReadError {
+    ReadError::Output {
+        path: out.to_path_buf(),
+        reason: e.to_string(),
+    }
 }
 
 /// Write to `out` every complete record of the log `bytes`.
-pub fn recover(bytes: &[u8], out: &Path) -> Result<Recovered, String> {
+pub fn recover(bytes: &[u8], out: &Path) -> Result<Recovered, ReadError> {
     let (readable, damage) = match crate::check::check(bytes) {
         Ok(_) => (bytes, None),
         // Records before the offset are whole: the walk checked each length and CRC.
         Err(c) if c.offset >= 8 => (&bytes[..c.offset as usize], Some(c.to_string())),
-        Err(c) => return Err(c.to_string()),
+        Err(c) => return Err(ReadError::Corrupt(c)),
     };
     let partial = crate::writer::partial_path(out);
     let file = File::options()
@@ -42,7 +48,7 @@ pub fn recover(bytes: &[u8], out: &Path) -> Result<Recovered, String> {
         .open(&partial)
         .map_err(|e| error(out, format!("cannot create the file: {e}")))?;
     let written =
-        crate::check::contained(|| write(readable, BufWriter::new(file))).unwrap_or_else(Err);
+        crate::check::contained(|| write(readable, BufWriter::new(file), out)).unwrap_or_else(Err);
     let recovered = match written {
         Ok(mut r) => {
             r.damage = damage;
@@ -50,7 +56,7 @@ pub fn recover(bytes: &[u8], out: &Path) -> Result<Recovered, String> {
         }
         Err(e) => {
             let _ = std::fs::remove_file(&partial);
-            return Err(error(out, e));
+            return Err(e);
         }
     };
     std::fs::rename(&partial, out).map_err(|e| {
@@ -60,12 +66,13 @@ pub fn recover(bytes: &[u8], out: &Path) -> Result<Recovered, String> {
     Ok(recovered)
 }
 
-fn write(readable: &[u8], file: BufWriter<File>) -> Result<Recovered, String> {
+fn write(readable: &[u8], file: BufWriter<File>, out: &Path) -> Result<Recovered, ReadError> {
+    let written = |e: mcap::McapError| error(out, e);
     let mut writer = mcap::WriteOptions::new()
         .library(crate::LIBRARY)
         .compression(Some(mcap::Compression::Zstd))
         .create(file)
-        .map_err(|e| e.to_string())?;
+        .map_err(written)?;
     let mut schemas: HashMap<u16, u16> = HashMap::new();
     let mut channels: HashMap<u16, u16> = HashMap::new();
     let mut recovered = Recovered {
@@ -78,7 +85,7 @@ fn write(readable: &[u8], file: BufWriter<File>) -> Result<Recovered, String> {
         readable,
         Options::IgnoreEndMagic | Options::ValidateChunkCrcs,
     )
-    .map_err(|e| e.to_string())?;
+    .map_err(|e| ReadError::Content(e.to_string()))?;
     for record in records {
         // The end of the readable part: whatever follows was never whole.
         let Ok(record) = record else { break };
@@ -86,17 +93,19 @@ fn write(readable: &[u8], file: BufWriter<File>) -> Result<Recovered, String> {
             Record::Schema { header, data } => {
                 let id = writer
                     .add_schema(&header.name, &header.encoding, &data)
-                    .map_err(|e| e.to_string())?;
+                    .map_err(written)?;
                 schemas.insert(header.id, id);
             }
             Record::Channel(c) => {
                 let schema = match c.schema_id {
                     0 => 0,
-                    s => *schemas.get(&s).ok_or("a channel before its schema")?,
+                    s => *schemas
+                        .get(&s)
+                        .ok_or_else(|| ReadError::Content("a channel before its schema".into()))?,
                 };
                 let id = writer
                     .add_channel(schema, &c.topic, &c.message_encoding, &c.metadata)
-                    .map_err(|e| e.to_string())?;
+                    .map_err(written)?;
                 channels.insert(c.id, id);
             }
             Record::Message { header, data } => {
@@ -109,7 +118,7 @@ fn write(readable: &[u8], file: BufWriter<File>) -> Result<Recovered, String> {
                 };
                 writer
                     .write_to_known_channel(&header, &data)
-                    .map_err(|e| e.to_string())?;
+                    .map_err(written)?;
                 recovered.messages += 1;
                 recovered.last_log_time = recovered.last_log_time.max(header.log_time);
             }
@@ -121,19 +130,19 @@ fn write(readable: &[u8], file: BufWriter<File>) -> Result<Recovered, String> {
                     media_type: header.media_type,
                     data,
                 })
-                .map_err(|e| e.to_string())?,
-            Record::Metadata(m) => writer.write_metadata(&m).map_err(|e| e.to_string())?,
+                .map_err(written)?,
+            Record::Metadata(m) => writer.write_metadata(&m).map_err(written)?,
             // The summary and indexes are rebuilt by the writer.
             _ => {}
         }
     }
-    writer.finish().map_err(|e| e.to_string())?;
+    writer.finish().map_err(written)?;
     // Flushed here, so that a full disk is this call's error and not a silent drop's.
     writer
         .into_inner()
         .into_inner()
-        .map_err(|e| e.error().to_string())?
+        .map_err(|e| error(out, e.error()))?
         .sync_all()
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| error(out, e))?;
     Ok(recovered)
 }

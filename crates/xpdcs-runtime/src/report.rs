@@ -11,30 +11,35 @@ use serde_json::Value;
 use xpdcs_control::ErrorNorms;
 use xpdcs_log::schema;
 
+use xpdcs_log::ReadError;
+
 use crate::stats::quantile;
 use crate::summary::{ChannelSummary, JointSummary, LinkSummary, NodeSummary, RunEnd, Summary};
 
 /// The summary of the log at `log`; the error says what is wrong with the file.
-pub fn summarize(log: &Path) -> Result<Summary, String> {
-    let bytes = xpdcs_log::check::read_file(log).map_err(|e| e.to_string())?;
+/// (`from_bytes` and its helpers build the reason a whole log is not a run's summary; it
+/// reaches callers as [`ReadError::Content`].)
+pub fn summarize(log: &Path) -> Result<Summary, ReadError> {
+    let bytes = xpdcs_log::check::read_file(log)?;
     from_log_bytes(log, &bytes)
 }
 
 /// The summary of a log's bytes, as if read from `log` (which names it in the summary).
-pub fn from_log_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
+pub fn from_log_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, ReadError> {
     // The structure first, so that the MCAP reader only ever sees a well-formed file.
-    xpdcs_log::check::check(bytes).map_err(|e| e.to_string())?;
-    let summary = xpdcs_log::check::contained(|| from_bytes(log, bytes)).unwrap_or_else(Err)?;
+    xpdcs_log::check::check(bytes)?;
+    let read = || from_bytes(log, bytes).map_err(ReadError::Content);
+    let summary = xpdcs_log::check::contained(read).unwrap_or_else(Err)?;
     match summary.non_finite().or_else(|| summary.implausible()) {
-        Some(field) => Err(format!(
+        Some(field) => Err(ReadError::Content(format!(
             "the log yields a value no run can have ({field}): it is damaged or not written by xpdcs"
-        )),
+        ))),
         None => Ok(summary),
     }
 }
 
 fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
-    let meta = xpdcs_log::run_metadata(bytes)?;
+    let meta = xpdcs_log::run_metadata(bytes).map_err(|e| e.to_string())?;
     let get = |k: &str| {
         meta.get(k)
             .cloned()
@@ -90,7 +95,7 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
         if !wanted.contains(&topic) {
             continue;
         }
-        let v: Value = xpdcs_log::decode(&message)?;
+        let v: Value = xpdcs_log::decode(&message).map_err(|e| e.to_string())?;
         let number = |v: &Value, k: &str| {
             v[k].as_f64()
                 .ok_or_else(|| format!("{topic}: field '{k}' missing"))

@@ -153,20 +153,6 @@ pub struct Safety {
 }
 
 impl Safety {
-    /// No monitor at all, for a plan made without an experiment (`xpdcs check`).
-    pub fn none(joints: usize) -> Safety {
-        Safety {
-            limits: vec![JointLimits::NONE; joints],
-            enforce_limits: false,
-            watchdog_periods: 0.0,
-            on_watchdog: WatchdogAction::Brake,
-            missing_state: MissingState::Wait,
-            state_timeout_periods: 2.0,
-            max_error_rad: f64::INFINITY,
-            estop: false,
-        }
-    }
-
     /// The defaults for `robot`: its URDF limits enforced, no watchdog.
     pub fn defaults(robot: &Robot) -> Safety {
         Safety::build(&SafetyTable::default(), None, robot).expect("the defaults are valid")

@@ -60,7 +60,7 @@ pub fn run(args: &ExportArgs) -> Result<(), CliError> {
             manifest.add(name);
         }
     }
-    manifest.save(&args.csv).map_err(CliError::Run)?;
+    manifest.save(&args.csv)?;
     for e in &exported {
         errln!(
             "wrote {} ({} rows, {} columns)",

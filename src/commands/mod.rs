@@ -80,6 +80,18 @@ impl fmt::Display for CliError {
     }
 }
 
+impl CliError {
+    /// The user's input is wrong, for `map_err`: `e` says what to fix.
+    pub fn input(e: impl fmt::Display) -> Self {
+        CliError::Input(e.to_string())
+    }
+
+    /// The run failed, for `map_err`.
+    pub fn run(e: impl fmt::Display) -> Self {
+        CliError::Run(e.to_string())
+    }
+}
+
 impl From<xpdcs_dynamics::UrdfError> for CliError {
     fn from(e: xpdcs_dynamics::UrdfError) -> Self {
         CliError::Input(e.to_string())

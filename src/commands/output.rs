@@ -122,14 +122,14 @@ impl Manifest {
     }
 
     /// Write the manifest into `dir`.
-    pub fn save(&self, dir: &Path) -> Result<(), String> {
+    pub fn save(&self, dir: &Path) -> Result<(), CliError> {
         let mut text = String::new();
         for f in &self.files {
             text.push_str(f);
             text.push('\n');
         }
         let path = dir.join(MANIFEST);
-        std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))
+        std::fs::write(&path, text).map_err(|e| CliError::Run(format!("{}: {e}", path.display())))
     }
 }
 

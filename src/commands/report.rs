@@ -131,7 +131,7 @@ fn plot(log: &Path, dir: &Path) -> Result<Vec<PathBuf>, CliError> {
         .map_or(String::new(), |s| format!(" ({})", s.to_string_lossy()));
     let figure = |name: &str| dir.join(name);
     let mut written = Vec::new();
-    let draw = |r: Result<(), String>| r.map_err(CliError::Run);
+    let draw = |r: Result<(), xpdcs_sweep::FileError>| r.map_err(CliError::run);
     if !error.order.is_empty() {
         let path = figure("tracking-error.svg");
         let title = format!("Tracking error q - q_d per joint{run}");

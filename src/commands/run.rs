@@ -314,13 +314,13 @@ pub fn run(args: &RunArgs, laws: &Laws) -> Result<(), CliError> {
         args.log_every.unwrap_or(1),
         args.log_thin_hz,
     )
-    .map_err(CliError::Input)?;
+    .map_err(CliError::input)?;
     let live = args
         .live
         .as_deref()
         .map(xpdcs_log::LiveAddress::parse)
         .transpose()
-        .map_err(CliError::Input)?;
+        .map_err(CliError::input)?;
     let options = RunOptions {
         isolation: match args.isolation {
             IsolationArg::Inline => IsolationMode::Inline,

@@ -236,7 +236,7 @@ pub fn exec(target: Target, input: &[u8]) -> String {
                 match settings.build(&src, &robot) {
                     Ok(plant) => match step_plant(&robot, &plant) {
                         Ok(()) => "loaded".into(),
-                        Err(e) => outcome(&e),
+                        Err(e) => outcome(&e.to_string()),
                     },
                     Err(e) => outcome(&e.message),
                 }
@@ -368,8 +368,11 @@ pub fn remove_scratch() {
 }
 
 /// A plant built from the robot as a run builds it, stepped once.
-fn step_plant(robot: &Robot, settings: &xpdcs_plant::PlantSettings) -> Result<(), String> {
-    let mut plant = xpdcs_plant::Plant::new(robot, settings, 800.0).map_err(|e| e.to_string())?;
+fn step_plant(
+    robot: &Robot,
+    settings: &xpdcs_plant::PlantSettings,
+) -> Result<(), xpdcs_plant::PlantError> {
+    let mut plant = xpdcs_plant::Plant::new(robot, settings, 800.0)?;
     plant.command(0, 1.0);
     plant.advance_period();
     Ok(())

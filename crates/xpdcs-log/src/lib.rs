@@ -31,7 +31,7 @@ use std::thread::JoinHandle;
 
 pub use codec::{Encoding, decode};
 pub use error::{LogError, ReadError};
-pub use live::LiveAddress;
+pub use live::{AddressError, LiveAddress};
 pub use records::{EstimatesRecord, MAX_HOPS, MessageRecord, NONE, TickRecord};
 use writer::{Item, Returns, Writer};
 

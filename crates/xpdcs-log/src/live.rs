@@ -13,6 +13,7 @@
 //! a viewer when it subscribes, so that one who connects late still sees the arm.
 
 use std::collections::BTreeMap;
+use std::fmt;
 use std::io::ErrorKind;
 use std::net::{TcpListener, TcpStream};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -22,8 +23,8 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use serde_json::{Value, json};
+use tungstenite::Message;
 use tungstenite::handshake::server::{ErrorResponse, Request, Response};
-use tungstenite::{Message, WebSocket};
 
 use crate::LogError;
 
@@ -49,24 +50,58 @@ pub struct LiveAddress {
     pub port: u16,
 }
 
+/// A `--live` address that is not `HOST:PORT`; its text says what to give.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum AddressError {
+    /// No `:PORT`.
+    NoPort(String),
+    /// A port that is not 1-65535.
+    BadPort {
+        /// The address as given.
+        given: String,
+        /// Its port.
+        port: String,
+    },
+    /// An empty host.
+    NoHost(String),
+}
+
+impl fmt::Display for AddressError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            AddressError::NoPort(given) => write!(f, "--live '{given}' has no port"),
+            AddressError::BadPort { given, port } => {
+                write!(f, "--live '{given}': port '{port}' is not 1-65535")
+            }
+            AddressError::NoHost(given) => write!(f, "--live '{given}' has no host"),
+        }?;
+        f.write_str(": give HOST:PORT, e.g. 127.0.0.1:8765 (port 1-65535)")
+    }
+}
+
+impl std::error::Error for AddressError {}
+
 impl LiveAddress {
-    pub fn parse(text: &str) -> Result<LiveAddress, String> {
-        let fix = "give HOST:PORT, e.g. 127.0.0.1:8765 (port 1-65535)";
+    /// Parse `HOST:PORT`, an IPv6 host in brackets (`[::1]:8765`).
+    pub fn parse(text: &str) -> Result<LiveAddress, AddressError> {
         let (host, port) = text
             .rsplit_once(':')
-            .ok_or_else(|| format!("--live '{text}' has no port: {fix}"))?;
-        let port: u16 = port
-            .parse()
-            .ok()
-            .filter(|&p| p > 0)
-            .ok_or_else(|| format!("--live '{text}': port '{port}' is not 1-65535: {fix}"))?;
+            .ok_or_else(|| AddressError::NoPort(text.to_string()))?;
+        let port: u16 =
+            port.parse()
+                .ok()
+                .filter(|&p| p > 0)
+                .ok_or_else(|| AddressError::BadPort {
+                    given: text.to_string(),
+                    port: port.to_string(),
+                })?;
         // An IPv6 host is written in brackets, [::1]:8765.
         let host = host
             .strip_prefix('[')
             .and_then(|h| h.strip_suffix(']'))
             .unwrap_or(host);
         if host.is_empty() {
-            return Err(format!("--live '{text}' has no host: {fix}"));
+            return Err(AddressError::NoHost(text.to_string()));
         }
         Ok(LiveAddress {
             host: host.to_string(),
@@ -289,21 +324,28 @@ fn negotiate(request: &Request, mut response: Response) -> Result<Response, Erro
 }
 
 /// One viewer: the handshake, serverInfo and advertise, then its subscriptions' messages.
-fn view(stream: TcpStream, shared: &Shared, frames: Receiver<Frame>) -> Result<(), String> {
-    stream.set_nonblocking(false).map_err(|e| e.to_string())?;
-    stream
-        .set_read_timeout(Some(Duration::from_secs(5)))
-        .map_err(|e| e.to_string())?;
-    let mut ws = tungstenite::accept_hdr(stream, negotiate).map_err(|e| e.to_string())?;
+fn view(
+    stream: TcpStream,
+    shared: &Shared,
+    frames: Receiver<Frame>,
+) -> Result<(), tungstenite::Error> {
+    stream.set_nonblocking(false)?;
+    stream.set_read_timeout(Some(Duration::from_secs(5)))?;
+    let mut ws = tungstenite::accept_hdr(stream, negotiate).map_err(|e| match e {
+        tungstenite::HandshakeError::Failure(e) => e,
+        // A blocking socket is never interrupted; a timeout is the viewer's silence.
+        tungstenite::HandshakeError::Interrupted(_) => {
+            std::io::Error::from(ErrorKind::TimedOut).into()
+        }
+    })?;
     let info = json!({
         "op": "serverInfo", "name": "xpdcs", "capabilities": [],
         "supportedEncodings": [], "metadata": {}, "sessionId": std::process::id().to_string(),
     });
-    send(&mut ws, Message::text(info.to_string()))?;
-    send(&mut ws, Message::text(shared.advertise.clone()))?;
+    ws.send(Message::text(info.to_string()))?;
+    ws.send(Message::text(shared.advertise.clone()))?;
     ws.get_ref()
-        .set_read_timeout(Some(Duration::from_micros(100)))
-        .map_err(|e| e.to_string())?;
+        .set_read_timeout(Some(Duration::from_micros(100)))?;
     // channel id -> subscription id
     let mut subscriptions: BTreeMap<u32, u32> = BTreeMap::new();
     while !shared.stop.load(Ordering::Relaxed) {
@@ -316,7 +358,7 @@ fn view(stream: TcpStream, shared: &Shared, frames: Receiver<Frame>) -> Result<(
                         .ok()
                         .and_then(|k| k.get(&channel).cloned());
                     if let Some((_, time, bytes)) = kept {
-                        send(&mut ws, data(subscription, time, &bytes))?;
+                        ws.send(data(subscription, time, &bytes))?;
                     }
                 }
             }
@@ -324,18 +366,17 @@ fn view(stream: TcpStream, shared: &Shared, frames: Receiver<Frame>) -> Result<(
             Ok(_) => {}
             Err(tungstenite::Error::Io(e))
                 if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
-            Err(e) => return Err(e.to_string()),
+            Err(e) => return Err(e),
         }
         match frames.recv_timeout(POLL) {
             Ok(first) => {
                 // What has queued up, in one flush.
                 for (channel, time, bytes) in std::iter::once(first).chain(frames.try_iter()) {
                     if let Some(&subscription) = subscriptions.get(&channel) {
-                        ws.write(data(subscription, time, &bytes))
-                            .map_err(|e| e.to_string())?;
+                        ws.write(data(subscription, time, &bytes))?;
                     }
                 }
-                ws.flush().map_err(|e| e.to_string())?;
+                ws.flush()?;
             }
             Err(RecvTimeoutError::Timeout) => {}
             Err(RecvTimeoutError::Disconnected) => break,
@@ -357,10 +398,6 @@ fn view(stream: TcpStream, shared: &Shared, frames: Receiver<Frame>) -> Result<(
         }
     }
     Ok(())
-}
-
-fn send(ws: &mut WebSocket<TcpStream>, message: Message) -> Result<(), String> {
-    ws.send(message).map_err(|e| e.to_string())
 }
 
 /// A `messageData` frame: opcode 1, subscription id, log time, the message.
@@ -466,7 +503,7 @@ mod tests {
             "localhost:99999",
             "h:x",
         ] {
-            let e = LiveAddress::parse(bad).unwrap_err();
+            let e = LiveAddress::parse(bad).unwrap_err().to_string();
             assert!(e.contains("HOST:PORT"), "{bad}: {e}");
         }
     }

@@ -65,6 +65,46 @@ impl Default for Selection {
     }
 }
 
+/// A log selection the options cannot give; its text says what is allowed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SelectionError {
+    /// `--log-every` outside 1 to [`MAX_EVERY`].
+    Every(u64),
+    /// `--log-thin-hz` not above 0.
+    ThinHz(f64),
+    /// A topic whose fields are now in each `/joint_states` message.
+    Merged(String),
+    /// A name that is no selectable topic.
+    Unknown(String),
+}
+
+impl std::fmt::Display for SelectionError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SelectionError::Every(every) => write!(
+                f,
+                "--log-every {every}: allowed 1 to {MAX_EVERY} (1 keeps every sample)"
+            ),
+            SelectionError::ThinHz(hz) => write!(
+                f,
+                "--log-thin-hz {hz}: allowed above 0 (a rate at or above the run's keeps every sample; default {THIN_HZ})"
+            ),
+            SelectionError::Merged(topic) => write!(
+                f,
+                "--log-topics: '{topic}' is no longer a topic of its own: its fields are in each /joint_states message"
+            ),
+            SelectionError::Unknown(topic) => write!(
+                f,
+                "--log-topics: '{topic}' is not a topic a log may leave out; choose from {}, or '{DEFAULTS}' ({}) or '{ALL}' (the once-only and end-of-run topics are always written)",
+                SELECTABLE.join(", "),
+                DEFAULT.join(",")
+            ),
+        }
+    }
+}
+
+impl std::error::Error for SelectionError {}
+
 impl Selection {
     /// Every sample of every selectable topic.
     pub fn everything() -> Self {
@@ -83,17 +123,13 @@ impl Selection {
         topics: Option<&[String]>,
         every: u64,
         thin_hz: Option<f64>,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, SelectionError> {
         let (thin_hz, params_hz) = thin_hz.map_or((THIN_HZ, PARAMS_HZ), |hz| (hz, hz));
         if !(1..=MAX_EVERY).contains(&every) {
-            return Err(format!(
-                "--log-every {every}: allowed 1 to {MAX_EVERY} (1 keeps every sample)"
-            ));
+            return Err(SelectionError::Every(every));
         }
         if thin_hz.is_nan() || thin_hz <= 0.0 {
-            return Err(format!(
-                "--log-thin-hz {thin_hz}: allowed above 0 (a rate at or above the run's keeps every sample; default {THIN_HZ})"
-            ));
+            return Err(SelectionError::ThinHz(thin_hz));
         }
         let mut kept = Vec::new();
         for name in topics.unwrap_or(&[DEFAULTS.to_string()]) {
@@ -103,17 +139,9 @@ impl Selection {
                 other => match SELECTABLE.iter().find(|t| **t == other) {
                     Some(t) => std::slice::from_ref(t),
                     None if MERGED.contains(&other) => {
-                        return Err(format!(
-                            "--log-topics: '{other}' is no longer a topic of its own: its fields are in each /joint_states message"
-                        ));
+                        return Err(SelectionError::Merged(other.to_string()));
                     }
-                    None => {
-                        return Err(format!(
-                            "--log-topics: '{other}' is not a topic a log may leave out; choose from {}, or '{DEFAULTS}' ({}) or '{ALL}' (the once-only and end-of-run topics are always written)",
-                            SELECTABLE.join(", "),
-                            DEFAULT.join(",")
-                        ));
-                    }
+                    None => return Err(SelectionError::Unknown(other.to_string())),
                 },
             };
             for t in names {
@@ -170,7 +198,7 @@ impl Selection {
 mod tests {
     use super::*;
 
-    fn topics(names: &[&str]) -> Result<Selection, String> {
+    fn topics(names: &[&str]) -> Result<Selection, SelectionError> {
         let names: Vec<String> = names.iter().map(|s| s.to_string()).collect();
         Selection::new(Some(&names), 1, None)
     }
@@ -207,19 +235,19 @@ mod tests {
 
     #[test]
     fn a_wrong_selection_says_what_is_allowed() {
-        let e = topics(&["/joint_state"]).unwrap_err();
+        let e = topics(&["/joint_state"]).unwrap_err().to_string();
         assert!(
             e.contains("'/joint_state'") && e.contains("/joint_states, /tf"),
             "{e}"
         );
-        let e = topics(&["/torque"]).unwrap_err();
+        let e = topics(&["/torque"]).unwrap_err().to_string();
         assert!(e.contains("fields are in each /joint_states"), "{e}");
         for every in [0, MAX_EVERY + 1] {
-            let e = Selection::new(None, every, None).unwrap_err();
+            let e = Selection::new(None, every, None).unwrap_err().to_string();
             assert!(e.contains("allowed 1 to 1000000"), "{e}");
         }
         for hz in [0.0, -1.0, f64::NAN] {
-            let e = Selection::new(None, 1, Some(hz)).unwrap_err();
+            let e = Selection::new(None, 1, Some(hz)).unwrap_err().to_string();
             assert!(e.contains("--log-thin-hz") && e.contains("above 0"), "{e}");
         }
     }

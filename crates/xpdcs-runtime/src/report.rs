@@ -17,8 +17,6 @@ use crate::stats::quantile;
 use crate::summary::{ChannelSummary, JointSummary, LinkSummary, NodeSummary, RunEnd, Summary};
 
 /// The summary of the log at `log`; the error says what is wrong with the file.
-/// (`from_bytes` and its helpers build the reason a whole log is not a run's summary; it
-/// reaches callers as [`ReadError::Content`].)
 pub fn summarize(log: &Path) -> Result<Summary, ReadError> {
     let bytes = xpdcs_log::check::read_file(log)?;
     from_log_bytes(log, &bytes)
@@ -28,7 +26,7 @@ pub fn summarize(log: &Path) -> Result<Summary, ReadError> {
 pub fn from_log_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, ReadError> {
     // The structure first, so that the MCAP reader only ever sees a well-formed file.
     xpdcs_log::check::check(bytes)?;
-    let read = || from_bytes(log, bytes).map_err(ReadError::Content);
+    let read = || from_bytes(log, bytes);
     let summary = xpdcs_log::check::contained(read).unwrap_or_else(Err)?;
     match summary.non_finite().or_else(|| summary.implausible()) {
         Some(field) => Err(ReadError::Content(format!(
@@ -38,19 +36,26 @@ pub fn from_log_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, ReadError> {
     }
 }
 
-fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
-    let meta = xpdcs_log::run_metadata(bytes).map_err(|e| e.to_string())?;
+/// A [`ReadError::Content`]: the file is whole, but not a run's log this build can read.
+macro_rules! content {
+    ($($why:tt)*) => {
+        ReadError::Content(format!($($why)*))
+    };
+}
+
+fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, ReadError> {
+    let meta = xpdcs_log::run_metadata(bytes)?;
     let get = |k: &str| {
         meta.get(k)
             .cloned()
-            .ok_or_else(|| format!("metadata lacks '{k}': is this an xpdcs run log?"))
+            .ok_or_else(|| content!("metadata lacks '{k}': is this an xpdcs run log?"))
     };
     let rate_hz: f64 = get("rate_hz")?
         .parse()
         .ok()
         .filter(|r| xpdcs_topology::RATE_HZ.admits(*r))
         .ok_or_else(|| {
-            format!(
+            content!(
                 "metadata rate_hz is not a rate a run can have ({})",
                 xpdcs_topology::RATE_HZ.describe()
             )
@@ -60,16 +65,16 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
     let topics = meta.get("log_topics").map_or("all", String::as_str);
     let has = |t: &str| topics == "all" || topics.split(',').any(|w| w == t);
     if every != "1" || !has(schema::JOINT_STATES.0) {
-        return Err(format!(
+        return Err(content!(
             "written with --log-topics {topics} --log-every {every}: report rebuilds the summary from every sample of {}, which this log thins; `xpdcs export` reads what it holds, and `run --json` printed its summary",
             schema::JOINT_STATES.0
         ));
     }
     let names: Vec<String> = get("joints")?.split(',').map(str::to_string).collect();
     if names.len() > xpdcs_topology::MAX_JOINTS || names.iter().any(String::is_empty) {
-        return Err(
-            "metadata joints is not a list of joint names: is this an xpdcs run log?".to_string(),
-        );
+        return Err(content!(
+            "metadata joints is not a list of joint names: is this an xpdcs run log?"
+        ));
     }
     let mut norms = ErrorNorms::new(names.len());
     let mut error = vec![0.0; names.len()];
@@ -80,9 +85,9 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
     let mut nodes: Vec<NodeSummary> = Vec::new();
     let mut end: Option<RunEnd> = None;
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
-    let stream = mcap::MessageStream::new(bytes).map_err(|e| format!("unreadable MCAP: {e}"))?;
+    let stream = mcap::MessageStream::new(bytes).map_err(|e| content!("unreadable MCAP: {e}"))?;
     for message in stream {
-        let message = message.map_err(|e| format!("damaged or truncated MCAP ({e})"))?;
+        let message = message.map_err(|e| content!("damaged or truncated MCAP ({e})"))?;
         let topic = message.channel.topic.as_str();
         *counts.entry(topic.to_string()).or_insert(0) += 1;
         let wanted = [
@@ -95,10 +100,10 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
         if !wanted.contains(&topic) {
             continue;
         }
-        let v: Value = xpdcs_log::decode(&message).map_err(|e| e.to_string())?;
+        let v: Value = xpdcs_log::decode(&message)?;
         let number = |v: &Value, k: &str| {
             v[k].as_f64()
-                .ok_or_else(|| format!("{topic}: field '{k}' missing"))
+                .ok_or_else(|| content!("{topic}: field '{k}' missing"))
         };
         match topic {
             t if t == schema::JOINT_STATES.0 => {
@@ -106,23 +111,23 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
                 let values = values.ok_or_else(|| match v["error"].as_array() {
                     // Logs before /joint_states carried the whole sample had a topic per
                     // quantity, the errors on /tracking_error.
-                    Some(e) if !e.is_empty() => format!("{topic}: one error per joint expected"),
-                    _ => format!(
+                    Some(e) if !e.is_empty() => content!("{topic}: one error per joint expected"),
+                    _ => content!(
                         "{topic} has no tracking errors: the layout of an older xpdcs's logs (a topic per quantity); viewers still read it from its own schemas; rerun the experiment to report it"
                     ),
                 })?;
                 for (e, value) in error.iter_mut().zip(values) {
                     *e = value
                         .as_f64()
-                        .ok_or_else(|| format!("{topic}: an error is not a number"))?;
+                        .ok_or_else(|| content!("{topic}: an error is not a number"))?;
                 }
                 norms.add(&error, 1.0 / rate_hz);
                 cycles += 1;
                 // Counts of one sample: whole, non-negative, and summed without wrapping.
-                let count = |k: &str| -> Result<u64, String> {
+                let count = |k: &str| -> Result<u64, ReadError> {
                     let n = number(&v, k)?;
                     if !(n >= 0.0 && n <= names.len() as f64 && n.fract() == 0.0) {
-                        return Err(format!(
+                        return Err(content!(
                             "{topic}: {k} = {} is not a count of this sample's {} commands: the file is damaged or not written by xpdcs",
                             xpdcs_toml::readable(n),
                             names.len()
@@ -143,10 +148,9 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
     }
     if cycles == 0 {
         // The metadata was an xpdcs run's: its run ended before its first sample.
-        return Err(
+        return Err(content!(
             "no /joint_states messages: the run ended before its first sample (a signal at its start?), so there is nothing to report"
-                .to_string(),
-        );
+        ));
     }
     // A killed run's log, recovered, has its cycles but not the end-of-run records: its
     // summary is partial, what only the end knows left empty.
@@ -182,9 +186,9 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
         end.stale_states.len(),
     ];
     if per_joint.iter().any(|&n| n != names.len()) {
-        return Err(
-            "/run/end: one delay, saturation and stale count per joint expected".to_string(),
-        );
+        return Err(content!(
+            "/run/end: one delay, saturation and stale count per joint expected"
+        ));
     }
     let pacing = get("pacing")?;
     jitter.sort_unstable();
@@ -243,15 +247,15 @@ fn from_bytes(log: &Path, bytes: &[u8]) -> Result<Summary, String> {
 }
 
 /// An end-of-run record as the summary type it was written from.
-fn record<T: serde::de::DeserializeOwned>(topic: &str, v: Value) -> Result<T, String> {
+fn record<T: serde::de::DeserializeOwned>(topic: &str, v: Value) -> Result<T, ReadError> {
     serde_json::from_value(v).map_err(|e| {
         // A field this xpdcs writes and the file lacks: a log of an older layout.
         if e.to_string().starts_with("missing field") {
-            format!(
+            content!(
                 "{topic}: {e}: this log has an older layout than this xpdcs writes; report reads its own layout, so rerun the experiment (export reads any layout's messages)"
             )
         } else {
-            format!("{topic}: {e}")
+            content!("{topic}: {e}")
         }
     })
 }

@@ -59,13 +59,9 @@ struct VariantTable {
 }
 
 impl VariantTable {
-    /// The variant's `topology` table, merged over each topology file; an error if the key
-    /// is not a table.
-    fn topology(&self) -> Option<Result<&toml::Table, String>> {
-        self.set.get("topology").map(|t| {
-            t.as_table()
-                .ok_or_else(|| format!("variant '{}': topology must be a table", self.name))
-        })
+    /// The variant's `topology` key, a table merged over each topology file.
+    fn topology(&self) -> Option<&toml::Value> {
+        self.set.get("topology")
     }
 
     /// The rest of the variant: keys of the experiment file.
@@ -341,11 +337,11 @@ impl Grid {
             let Some(topology) = variant.topology() else {
                 continue;
             };
-            let topology = topology.map_err(|message| {
+            let topology = topology.as_table().ok_or_else(|| {
                 src.error(
                     span_of(spanned),
                     "sweep.variant.topology",
-                    message,
+                    format!("variant '{}': topology must be a table", variant.name),
                     "set topology keys as a table: topology.link_mbps = 5.0",
                 )
             })?;
@@ -428,7 +424,9 @@ impl Grid {
                 .file_stem()
                 .map_or("topology".into(), |s| s.to_string_lossy().into_owned());
             for variant in &variants {
-                let variant_topology = variant.and_then(|v| v.topology()).and_then(Result::ok);
+                let variant_topology = variant
+                    .and_then(|v| v.topology())
+                    .and_then(toml::Value::as_table);
                 for edit in &edits {
                     let topology = if variant_topology.is_none() && *edit == NetworkEdit::default()
                     {

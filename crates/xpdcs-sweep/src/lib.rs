@@ -2,6 +2,7 @@
 //! variants of gains, drives, payloads...) read from an experiment file's `[sweep]` table,
 //! run in parallel, and written up as a CSV, a Markdown table and the paper's figures.
 
+mod error;
 pub mod grid;
 mod groups;
 pub mod network;
@@ -13,6 +14,7 @@ pub mod table;
 
 use std::path::{Path, PathBuf};
 
+pub use error::{FileError, ShardDamage};
 pub use grid::{Cell, Grid, Overrides};
 pub use runner::{CellFailure, CellOutcome, CellResult, SweepOptions};
 
@@ -27,12 +29,12 @@ pub fn write_outputs(
     grid: &Grid,
     results: &[CellOutcome],
     dir: &Path,
-) -> Result<Vec<PathBuf>, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+) -> Result<Vec<PathBuf>, FileError> {
+    std::fs::create_dir_all(dir).map_err(FileError::writing(dir))?;
     let mut written = Vec::new();
-    let mut write = |name: &str, text: String| -> Result<(), String> {
+    let mut write = |name: &str, text: String| -> Result<(), FileError> {
         let path = dir.join(name);
-        std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+        std::fs::write(&path, text).map_err(FileError::writing(&path))?;
         written.push(path);
         Ok(())
     };

@@ -4,6 +4,8 @@
 
 use std::path::Path;
 
+use crate::error::FileError;
+
 use plotters::prelude::*;
 
 /// One colour per line: the laws first (pd, nlct, anlct), then Tableau's ten, repeating.
@@ -20,8 +22,11 @@ const COLOURS: [RGBColor; 10] = [
     RGBColor(0x17, 0xbe, 0xcf),
 ];
 
-fn failed(path: &Path, e: impl std::fmt::Display) -> String {
-    format!("{}: cannot draw the plot: {e}", path.display())
+fn failed(path: &Path, e: impl std::fmt::Display) -> FileError {
+    FileError::Figure {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    }
 }
 
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -146,7 +151,7 @@ fn axis(values: impl Iterator<Item = f64>, scale: Scale, pad: Option<f64>) -> (f
 }
 
 /// Draw `panels` stacked, with the legend of the first beside them.
-fn draw(path: &Path, figure: &Figure<'_>, panels: &[Panel]) -> Result<(), String> {
+fn draw(path: &Path, figure: &Figure<'_>, panels: &[Panel]) -> Result<(), FileError> {
     let root = SVGBackend::new(path, figure.size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| failed(path, e))?;
     let root = root
@@ -309,7 +314,7 @@ pub fn time_series(
     y_label: &str,
     series: &[(String, &[f64], &[f64])],
     envelope: bool,
-) -> Result<(), String> {
+) -> Result<(), FileError> {
     let points = zipped(series);
     let figure = Figure {
         size: (960, if envelope { 520 } else { 720 }),
@@ -367,7 +372,7 @@ pub fn curves(
     title: &str,
     y_label: &str,
     series: &[(String, &[f64], &[f64])],
-) -> Result<(), String> {
+) -> Result<(), FileError> {
     let figure = Figure {
         size: (960, 520),
         title,
@@ -393,7 +398,7 @@ pub fn norm_vs_omega(
     title: &str,
     y_label: &str,
     series: &[(String, Vec<(f64, f64)>)],
-) -> Result<(), String> {
+) -> Result<(), FileError> {
     let figure = Figure {
         size: (820, 520),
         title,
@@ -422,7 +427,7 @@ pub fn network(
     x_scale: Scale,
     panels: &[Panel],
     marks: &[(usize, f64)],
-) -> Result<(), String> {
+) -> Result<(), FileError> {
     let figure = Figure {
         size: (960, 280 + 240 * panels.len().max(1) as u32),
         title,

@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::{FileError, ShardDamage};
 use crate::grid::{Cell, Grid, Overrides};
 use crate::runner::{CellFailure, CellOutcome, CellResult};
 
@@ -33,11 +34,9 @@ pub struct ShardId {
 
 impl ShardId {
     /// Parse `K/N`, 1 <= K <= N <= [`MAX_SHARDS`].
-    pub fn parse(text: &str) -> Result<ShardId, String> {
-        let usage = || {
-            format!(
-                "'{text}' is not K/N: give the shard's number and the shard count, 1 <= K <= N <= {MAX_SHARDS}, e.g. --shard 2/4 (in a Slurm array: --shard $((SLURM_ARRAY_TASK_ID+1))/$SLURM_ARRAY_TASK_COUNT)"
-            )
+    pub fn parse(text: &str) -> Result<ShardId, ShardIdError> {
+        let usage = || ShardIdError {
+            given: text.to_string(),
         };
         let (k, n) = text.split_once('/').ok_or_else(usage)?;
         let index: usize = k.trim().parse().map_err(|_| usage())?;
@@ -48,6 +47,25 @@ impl ShardId {
         Ok(ShardId { index, count })
     }
 }
+
+/// A shard's number that is not `K/N` with 1 <= K <= N <= [`MAX_SHARDS`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ShardIdError {
+    /// The text as given.
+    pub given: String,
+}
+
+impl std::fmt::Display for ShardIdError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "'{}' is not K/N: give the shard's number and the shard count, 1 <= K <= N <= {}, e.g. --shard 2/4 (in a Slurm array: --shard $((SLURM_ARRAY_TASK_ID+1))/$SLURM_ARRAY_TASK_COUNT)",
+            self.given, MAX_SHARDS
+        )
+    }
+}
+
+impl std::error::Error for ShardIdError {}
 
 impl std::fmt::Display for ShardId {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -139,10 +157,13 @@ const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
 
 /// What a grid is: the bytes of every file it was read from, the command line's overrides
 /// and every cell's label and duration. Two shards of one fingerprint are of one sweep.
-pub fn fingerprint(grid: &Grid, overrides: &Overrides) -> Result<String, String> {
+pub fn fingerprint(grid: &Grid, overrides: &Overrides) -> Result<String, FileError> {
     let mut h = FNV_OFFSET;
     for input in grid.inputs() {
-        let bytes = std::fs::read(&input).map_err(|e| format!("{}: {e}", input.display()))?;
+        let bytes = std::fs::read(&input).map_err(|e| FileError::Read {
+            path: input.clone(),
+            source: xpdcs_files::ReadError::Io(e),
+        })?;
         h = fnv1a(h, &(bytes.len() as u64).to_le_bytes());
         h = fnv1a(h, &bytes);
     }
@@ -214,13 +235,15 @@ impl ShardManifest {
         overrides: &Overrides,
         id: ShardId,
         costs: &[u64],
-    ) -> Result<ShardManifest, String> {
+    ) -> Result<ShardManifest, FileError> {
         let cells = partition(costs, id.count).swap_remove(id.index - 1);
         Ok(ShardManifest {
             format: FORMAT.into(),
             written_by: xpdcs_log::LIBRARY.into(),
-            config: std::path::absolute(config)
-                .map_err(|e| format!("{}: {e}", config.display()))?,
+            config: std::path::absolute(config).map_err(|source| FileError::Absolute {
+                path: config.to_path_buf(),
+                source,
+            })?,
             config_as_given: config.to_path_buf(),
             overrides: overrides.into(),
             fingerprint: fingerprint(grid, overrides)?,
@@ -234,31 +257,31 @@ impl ShardManifest {
 
     /// The manifest of the shard in `dir`, or None if `dir` holds none; an error if it holds
     /// a `shard.json` that is not one.
-    pub fn read(dir: &Path) -> Result<Option<ShardManifest>, String> {
+    pub fn read(dir: &Path) -> Result<Option<ShardManifest>, FileError> {
         let path = dir.join(MANIFEST);
         if !path.is_file() {
             return Ok(None);
         }
-        let text = xpdcs_files::read_text(&path, 64 << 20)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        let manifest: ShardManifest = serde_json::from_str(&text).map_err(|e| {
-            format!(
-                "{}: not a shard's manifest ({e}); a shard directory is what `xpdcs sweep --shard K/N --out DIR` wrote",
-                path.display()
-            )
-        })?;
+        let text = xpdcs_files::read_text(&path, 64 << 20).map_err(FileError::reading(&path))?;
+        let manifest: ShardManifest =
+            serde_json::from_str(&text).map_err(|e| FileError::Shard {
+                path: path.clone(),
+                damage: ShardDamage::NotAManifest(e),
+            })?;
         if manifest.format != FORMAT {
-            return Err(format!(
-                "{}: written as '{}', not '{FORMAT}': rerun the shard with this xpdcs",
-                path.display(),
-                manifest.format
-            ));
+            return Err(FileError::Shard {
+                path,
+                damage: ShardDamage::Format {
+                    found: manifest.format,
+                    expected: FORMAT,
+                },
+            });
         }
         Ok(Some(manifest))
     }
 
     /// Write it whole (a temporary file renamed over the old one).
-    pub fn save(&self, dir: &Path) -> Result<(), String> {
+    pub fn save(&self, dir: &Path) -> Result<(), FileError> {
         let text = serde_json::to_string_pretty(self).expect("plain data");
         write_whole(&dir.join(MANIFEST), &text)
     }
@@ -297,7 +320,7 @@ pub fn store(
     index: usize,
     outcome: &CellOutcome,
     wall_s: f64,
-) -> Result<(), String> {
+) -> Result<(), FileError> {
     let stored = StoredCell {
         index,
         label: grid.cells[index].label(),
@@ -307,10 +330,10 @@ pub fn store(
     let text = serde_json::to_string(&stored).expect("plain data");
     let back: Result<StoredCell, _> = serde_json::from_str(&text);
     if !back.is_ok_and(|b| b.outcome == stored.outcome) {
-        return Err(format!(
-            "cell {index} ({}): its result holds a value JSON cannot keep exactly (NaN or infinity)",
-            stored.label
-        ));
+        return Err(FileError::Inexact {
+            index,
+            label: stored.label,
+        });
     }
     write_whole(&cell_path(dir, index), &text)
 }
@@ -321,7 +344,7 @@ pub fn stored_cells(
     dir: &Path,
     manifest: &ShardManifest,
     grid: &Grid,
-) -> Result<Vec<Option<StoredCell>>, String> {
+) -> Result<Vec<Option<StoredCell>>, FileError> {
     let mut cells = Vec::with_capacity(manifest.cells.len());
     for &index in &manifest.cells {
         let path = cell_path(dir, index);
@@ -329,22 +352,21 @@ pub fn stored_cells(
             cells.push(None);
             continue;
         }
-        let text = xpdcs_files::read_text(&path, 1 << 30)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        let stored: StoredCell = serde_json::from_str(&text).map_err(|e| {
-            format!(
-                "{}: damaged ({e}); delete it and rerun the shard with --resume",
-                path.display()
-            )
+        let text = xpdcs_files::read_text(&path, 1 << 30).map_err(FileError::reading(&path))?;
+        let stored: StoredCell = serde_json::from_str(&text).map_err(|e| FileError::Shard {
+            path: path.clone(),
+            damage: ShardDamage::Damaged(e),
         })?;
         let label = grid.cells.get(index).map(Cell::label);
         if stored.index != index || label.as_deref() != Some(stored.label.as_str()) {
-            return Err(format!(
-                "{}: holds cell {} ({}), not cell {index} of this grid",
-                path.display(),
-                stored.index,
-                stored.label
-            ));
+            return Err(FileError::Shard {
+                path,
+                damage: ShardDamage::Foreign {
+                    index,
+                    holds: stored.index,
+                    label: stored.label,
+                },
+            });
         }
         cells.push(Some(stored));
     }
@@ -353,28 +375,33 @@ pub fn stored_cells(
 
 /// Write `text` to `path` through a temporary file beside it, so that a kill mid-write
 /// leaves the old file or none, never half of one.
-fn write_whole(path: &Path, text: &str) -> Result<(), String> {
+fn write_whole(path: &Path, text: &str) -> Result<(), FileError> {
     let dir = path.parent().unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(FileError::writing(dir))?;
     let name = path
         .file_name()
         .map_or("file".into(), |n| n.to_string_lossy().into_owned());
     let temporary = dir.join(format!(".{name}.{}", std::process::id()));
     std::fs::write(&temporary, text)
         .and_then(|()| std::fs::rename(&temporary, path))
-        .map_err(|e| {
+        .map_err(|source| {
             let _ = std::fs::remove_file(&temporary);
-            format!("{}: {e}", path.display())
+            FileError::Write {
+                path: path.to_path_buf(),
+                source,
+            }
         })
 }
 
 /// Why a set of shards cannot be merged.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug)]
 pub enum MergeError {
     /// A directory is no shard, or the shards are not of one grid: exit 2.
     Input(String),
     /// A shard, or some of a shard's cells, are missing: exit 1.
     Incomplete(String),
+    /// A shard's file cannot be read, or is not a shard's: exit 2.
+    File(FileError),
 }
 
 /// The shards, checked to be one whole sweep.
@@ -462,7 +489,7 @@ pub fn gather(
                 m.shard
             )));
         }
-        let stored = stored_cells(dir, m, grid).map_err(MergeError::Input)?;
+        let stored = stored_cells(dir, m, grid).map_err(MergeError::File)?;
         let unfinished: Vec<String> = m
             .cells
             .iter()

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use xpdcs_runtime::Outcome;
 
+use crate::error::FileError;
 use crate::grid::{Cell, Grid};
 use crate::groups::{Dims, Varies, file_name};
 use crate::plot::{self, Panel, Scale, Series};
@@ -227,8 +228,20 @@ pub(crate) fn figures(
     results: &[CellOutcome],
     varies: &Varies,
     dir: &Path,
-) -> Result<Vec<PathBuf>, String> {
+) -> Result<Vec<PathBuf>, FileError> {
     let mut written = Vec::new();
+    // Every network figure has a log x axis and is named by its kind and group.
+    let mut draw = |kind: &str,
+                    group: &str,
+                    title: String,
+                    x_label: &str,
+                    panels: &[Panel],
+                    marks: &[(usize, f64)]| {
+        let path = dir.join(file_name(kind, group));
+        plot::network(&path, &title, x_label, Scale::Log, panels, marks)?;
+        written.push(path);
+        Ok::<(), FileError>(())
+    };
     let link0 = &grid.joint_names[grid.link0];
     let link1 = &grid.joint_names[grid.link1];
     let by = Lines::of(grid, varies);
@@ -267,16 +280,14 @@ pub(crate) fn figures(
                     series: settled(grid.link1),
                 },
             ];
-            let path = dir.join(file_name("rate-error", &group));
-            plot::network(
-                &path,
-                &format!("Tracking against the control rate: {words}"),
+            draw(
+                "rate-error",
+                &group,
+                format!("Tracking against the control rate: {words}"),
                 "requested control rate (Hz)",
-                Scale::Log,
                 &panels,
                 &marks,
             )?;
-            written.push(path);
             let mut achieved: Series = lines
                 .iter()
                 .map(|(name, cells)| {
@@ -291,12 +302,11 @@ pub(crate) fn figures(
                 r.into_iter().map(|x| (x, x)).collect()
             };
             achieved.push(("as requested".into(), requested));
-            let path = dir.join(file_name("achieved-rate", &group));
-            plot::network(
-                &path,
-                &format!("Achieved against requested rate: {words}"),
+            draw(
+                "achieved-rate",
+                &group,
+                format!("Achieved against requested rate: {words}"),
                 "requested control rate (Hz)",
-                Scale::Log,
                 &[Panel {
                     y_label: "commands applied per second and joint (Hz)".into(),
                     scale: Scale::Log,
@@ -304,7 +314,6 @@ pub(crate) fn figures(
                 }],
                 &marks,
             )?;
-            written.push(path);
         }
     }
     let at_rate = reference_rate(grid);
@@ -341,16 +350,14 @@ pub(crate) fn figures(
                 panel("slowest command", command, false),
                 panel("slowest command", command, true),
             ];
-            let path = dir.join(file_name("latency", &group));
-            plot::network(
-                &path,
-                &format!("Emulated latency against link speed: {words}"),
+            draw(
+                "latency",
+                &group,
+                format!("Emulated latency against link speed: {words}"),
                 "link speed (Mbit/s)",
-                Scale::Log,
                 &panels,
                 &[],
             )?;
-            written.push(path);
         }
     }
     if varies.topology {
@@ -390,16 +397,14 @@ pub(crate) fn figures(
                     series: series(&|c, r| Behaviour::of(c, &r.summary).apply_max_s),
                 },
             ];
-            let path = dir.join(file_name("topologies", &group));
-            plot::network(
-                &path,
-                &format!("The networks side by side: {words}"),
+            draw(
+                "topologies",
+                &group,
+                format!("The networks side by side: {words}"),
                 "link speed (Mbit/s)",
-                Scale::Log,
                 &panels,
                 &[],
             )?;
-            written.push(path);
         }
     }
     Ok(written)

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-use xpdcs_sweep::{CellOutcome, Grid, Overrides, SweepOptions};
+use xpdcs_sweep::{CellOutcome, FileError, Grid, Overrides, SweepOptions};
 
 use crate::commands::CliError;
 use crate::commands::progress::{Bar, with_bar};
@@ -31,7 +31,7 @@ pub fn run_cells(
     which: &[usize],
     jobs: usize,
     logs: Option<PathBuf>,
-    keep: impl Fn(usize, &CellOutcome, f64) -> Result<(), String> + Sync,
+    keep: impl Fn(usize, &CellOutcome, f64) -> Result<(), FileError> + Sync,
 ) -> Result<Vec<CellOutcome>, CliError> {
     let counters = xpdcs_sweep::runner::counters(grid);
     let bar = Bar {
@@ -47,7 +47,7 @@ pub fn run_cells(
     };
     let total = which.len();
     let done = std::sync::atomic::AtomicUsize::new(0);
-    let kept: Mutex<Result<(), String>> = Mutex::new(Ok(()));
+    let kept: Mutex<Result<(), FileError>> = Mutex::new(Ok(()));
     let options = SweepOptions { jobs, logs };
     let results = with_bar(bar, || {
         xpdcs_sweep::runner::run(grid, which, &options, &counters, |i, result, wall| {
@@ -77,7 +77,7 @@ pub fn run_cells(
     });
     kept.into_inner()
         .expect("workers are done")
-        .map_err(CliError::Run)?;
+        .map_err(CliError::run)?;
     Ok(results)
 }
 

@@ -27,7 +27,7 @@ pub struct MergeArgs {
 pub fn run(args: &MergeArgs, laws: &Laws) -> Result<(), CliError> {
     let mut shards: Vec<(PathBuf, ShardManifest)> = Vec::with_capacity(args.shards.len());
     for dir in &args.shards {
-        match ShardManifest::read(dir).map_err(CliError::Input)? {
+        match ShardManifest::read(dir).map_err(CliError::input)? {
             Some(m) => shards.push((dir.clone(), m)),
             None => {
                 return Err(CliError::Input(format!(
@@ -45,10 +45,11 @@ pub fn run(args: &MergeArgs, laws: &Laws) -> Result<(), CliError> {
             first.config.display()
         ))
     })?;
-    let fingerprint = shard::fingerprint(&grid, &overrides).map_err(CliError::Input)?;
+    let fingerprint = shard::fingerprint(&grid, &overrides).map_err(CliError::input)?;
     let merged = shard::gather(&shards, &grid, &fingerprint).map_err(|e| match e {
         MergeError::Input(m) => CliError::Input(m),
         MergeError::Incomplete(m) => CliError::Run(m),
+        MergeError::File(e) => CliError::input(e),
     })?;
     let logs: Vec<(usize, PathBuf)> = merged
         .manifests

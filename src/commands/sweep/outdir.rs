@@ -64,10 +64,10 @@ impl Destination {
         };
         let files = xpdcs_sweep::write_outputs(grid, results, &self.staging).map_err(|e| {
             let _ = std::fs::remove_dir_all(&self.staging);
-            CliError::Run(e)
+            CliError::run(e)
         })?;
         // A refused move keeps the results in the staging directory, and says where.
-        replace(&self.staging, &target, &writer).map_err(CliError::Run)?;
+        replace(&self.staging, &target, &writer)?;
         let files = files
             .iter()
             .map(|f| target.join(f.strip_prefix(&self.staging).unwrap_or(f)))
@@ -220,7 +220,8 @@ fn remove_abandoned(out: &Path) {
 /// Move the finished `staging` directory's files into `target`: the files an earlier
 /// sweep wrote there are replaced or removed, every other file stays, and a file of the
 /// same name that a sweep did not write stops the move (`staging` then keeps the results).
-fn replace(staging: &Path, target: &Path, writer: &Writer) -> Result<(), String> {
+fn replace(staging: &Path, target: &Path, writer: &Writer) -> Result<(), CliError> {
+    let failed = |path: &Path, e: std::io::Error| CliError::Run(format!("{}: {e}", path.display()));
     let new = files_under(staging);
     let mut manifest = Manifest::default();
     for f in &new {
@@ -228,12 +229,16 @@ fn replace(staging: &Path, target: &Path, writer: &Writer) -> Result<(), String>
     }
     if !target.exists() {
         manifest.save(staging)?;
-        return std::fs::rename(staging, target).map_err(|e| format!("{}: {e}", target.display()));
+        return std::fs::rename(staging, target).map_err(|e| failed(target, e));
     }
     let old = sweep_files(target).unwrap_or_default();
     for f in &new {
-        output::may_write_in(writer, target, &old, f)
-            .map_err(|e| format!("{e}\n  the sweep's results are in {}", staging.display()))?;
+        output::may_write_in(writer, target, &old, f).map_err(|e| {
+            CliError::Run(format!(
+                "{e}\n  the sweep's results are in {}",
+                staging.display()
+            ))
+        })?;
     }
     for f in old.files().filter(|f| !manifest.lists(f)) {
         let _ = std::fs::remove_file(target.join(f));
@@ -241,10 +246,10 @@ fn replace(staging: &Path, target: &Path, writer: &Writer) -> Result<(), String>
     for f in &new {
         let to = target.join(f);
         if let Some(dir) = to.parent() {
-            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            std::fs::create_dir_all(dir).map_err(|e| failed(dir, e))?;
         }
-        std::fs::rename(staging.join(f), &to).map_err(|e| format!("{}: {e}", to.display()))?;
+        std::fs::rename(staging.join(f), &to).map_err(|e| failed(&to, e))?;
     }
     manifest.save(target)?;
-    std::fs::remove_dir_all(staging).map_err(|e| format!("{}: {e}", staging.display()))
+    std::fs::remove_dir_all(staging).map_err(|e| failed(staging, e))
 }

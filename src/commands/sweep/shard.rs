@@ -87,12 +87,12 @@ pub fn run(
     let out = outdir::resolved(&out)?;
     let costs = ns(&grid.cells.iter().map(Cost::of).collect::<Vec<_>>());
     let mut manifest = ShardManifest::plan(sweep.config, grid, &sweep.overrides, id, &costs)
-        .map_err(CliError::Input)?;
+        .map_err(CliError::input)?;
     let cells = manifest.cells.clone();
     let earlier = prepare(&out, &manifest, resume)?;
     manifest.wall_s = earlier.as_ref().map_or(0.0, |m| m.wall_s);
-    manifest.save(&out).map_err(CliError::Run)?;
-    let done = shard::stored_cells(&out, &manifest, grid).map_err(CliError::Input)?;
+    manifest.save(&out).map_err(CliError::run)?;
+    let done = shard::stored_cells(&out, &manifest, grid).map_err(CliError::input)?;
     let todo: Vec<usize> = cells
         .iter()
         .zip(&done)
@@ -123,7 +123,7 @@ pub fn run(
         shard::store(&out, grid, i, outcome, wall)
     });
     manifest.wall_s += started.elapsed().as_secs_f64();
-    manifest.save(&out).map_err(CliError::Run)?;
+    manifest.save(&out).map_err(CliError::run)?;
     let results = results?;
     let unfinished = results
         .iter()
@@ -171,7 +171,7 @@ fn prepare(
     let earlier = if empty {
         None
     } else {
-        match ShardManifest::read(out).map_err(CliError::Input)? {
+        match ShardManifest::read(out).map_err(CliError::input)? {
             Some(m) => Some(m),
             None => {
                 return Err(refuse(

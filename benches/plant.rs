@@ -1,12 +1,13 @@
 //! Plant cost per 800 Hz control period (all its substeps): rapier's dynamics at second
 //! order (the default), rapier's own step and the RK4 oracle, at several substep counts,
-//! for the 2-DoF SCARA and the 6-DoF PUMA 560. `cargo bench --bench plant`.
+//! for the 2-DoF SCARA and the 6-DoF PUMA 560, and a run's period with its commands inside
+//! it, split at them and folded. `cargo bench --bench plant`.
 
 use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use xpdcs_dynamics::Robot;
-use xpdcs_plant::{ArmModel, Plant, PlantSettings};
+use xpdcs_plant::{Action, ArmModel, Plant, PlantSettings, TimedCommand};
 
 fn plant(c: &mut Criterion) {
     for (label, file) in [
@@ -46,6 +47,43 @@ fn plant(c: &mut Criterion) {
                         plant.command(j, (t * 3.0 + j as f64).sin());
                     }
                     plant.advance_period();
+                    k += 1;
+                })
+            });
+        }
+        // A period as a run has it: each joint's command lands at its own instant after the
+        // sample (93 us, then 1.5 us apart, as on the star). Split: advanced to each
+        // instant, a step each (the plant before commands were folded); folded: integrated
+        // through them, one evaluation ([`Plant::advance_through`]).
+        for (name, folded) in [("rapier_1_run_split", false), ("rapier_1_run_folded", true)] {
+            let settings = PlantSettings {
+                gravity: false,
+                ..PlantSettings::ideal(n)
+            };
+            let mut plant = Plant::new(&robot, &settings, 800.0).unwrap();
+            plant.set_state(&vec![0.1; n], &vec![0.5; n]);
+            let mut k = 0u64;
+            let mut commands = Vec::with_capacity(n);
+            group.bench_function(name, |b| {
+                b.iter(|| {
+                    let start = plant.time_ns();
+                    let t = k as f64 / 800.0;
+                    commands.clear();
+                    commands.extend((0..n).map(|j| TimedCommand {
+                        at: start + 93_000 + 1_500 * j as u64,
+                        joint: j,
+                        action: Action::Torque((t * 3.0 + j as f64).sin()),
+                    }));
+                    let end = start + 1_250_000;
+                    if folded {
+                        plant.advance_through(end, &commands);
+                    } else {
+                        for c in &commands {
+                            plant.advance_to(c.at);
+                            plant.apply(c);
+                        }
+                        plant.advance_to(end);
+                    }
                     k += 1;
                 })
             });

@@ -391,8 +391,10 @@ fn a_signal_stops_the_whole_sweep_and_keeps_the_finished_cells() {
         .args([
             "sweep",
             "configs/fig5.toml",
+            // Long enough that the signal at 4 s finds it running: 30 s cells ended all
+            // twelve within 4 s once the plant took one evaluation a period.
             "--duration",
-            "30",
+            "120",
             "--jobs",
             "2",
             "--out",

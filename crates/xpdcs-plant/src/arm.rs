@@ -17,7 +17,8 @@
 //! scheme second order). When the torques change between steps (a command landed), the
 //! next step's a0 moves by M^-1 (tau' - tau), solved with the LU of rapier's own mass matrix
 //! from that evaluation: accelerations are affine in the torques. So a step of any length
-//! costs one rapier step (EXPERIMENTS.md, "Plant accuracy and cost").
+//! costs one rapier step (EXPERIMENTS.md, "Plant accuracy and cost"), and so does a step
+//! with torque changes inside it ([`RapierArm::step_folded`]).
 
 use rapier3d_f64::math::{Matrix, Pose, Rotation, Vector};
 use rapier3d_f64::prelude::{
@@ -116,6 +117,11 @@ pub struct RapierArm {
     q_end: Vec<f64>,
     qd_end: Vec<f64>,
     dtau: rapier3d_f64::na::DVector<f64>,
+    /// Scratch of a folded step: what its torque changes add to the end position, the
+    /// predicted end velocity and the end velocity.
+    fold_q: Vec<f64>,
+    fold_v: Vec<f64>,
+    fold_trapezoid: Vec<f64>,
 }
 
 impl std::fmt::Debug for RapierArm {
@@ -197,6 +203,9 @@ impl RapierArm {
             q_end: vec![0.0; n],
             qd_end: vec![0.0; n],
             dtau: rapier3d_f64::na::DVector::zeros(n),
+            fold_q: vec![0.0; n],
+            fold_v: vec![0.0; n],
+            fold_trapezoid: vec![0.0; n],
             axes: robot.joints.iter().map(|j| vector(&j.axis)).collect(),
             world,
             base,
@@ -307,6 +316,106 @@ impl RapierArm {
             self.qd[i] = self.v_half[i] + 0.5 * h * self.accel[i];
         }
         (self.q_end, self.qd_end) = (q_end, qd_end);
+    }
+
+    /// Whether [`RapierArm::step_folded`] takes torque changes inside a step in one
+    /// evaluation: on rapier's dynamics, not on its own steps.
+    pub fn folds(&self) -> bool {
+        !self.own_step
+    }
+
+    /// Advance `h` under torques that change inside the step: `taus` holds one torque vector
+    /// per segment (n each, in order), segment `s` starting `starts[s]` s into the step
+    /// (`starts[0]` = 0). One rapier evaluation, as a step of constant torque costs.
+    ///
+    /// Accelerations are affine in the torques, so a change dtau at r before the step's end
+    /// adds M0^-1 dtau r^2 / 2 to the end position and M0^-1 dtau r to the predicted end
+    /// velocity, with M0 the mass matrix at the step's start (the LU of the last
+    /// evaluation). The end velocity integrates M^-1 over the step as the trapezoid does,
+    /// M^-1 linear from M0^-1 to M1^-1 (the end evaluation's): the change's share is
+    /// (r^2 / 2h) M0^-1 dtau + (r - r^2 / 2h) M1^-1 dtau, of which the trapezoid's a1 (under
+    /// the last torques) already holds (h / 2) M1^-1 dtau. With M0 alone the step would be
+    /// first order in the changes (measured: 8 times the split step's velocity error).
+    pub fn step_folded(&mut self, taus: &[f64], starts: &[f64], h: f64) {
+        let n = self.q.len();
+        if self.own_step || starts.len() < 2 || !self.fold(taus, starts, h) {
+            // rapier's own steps, no change, or a singular mass matrix: a step per segment.
+            for (s, &start) in starts.iter().enumerate() {
+                let end = starts.get(s + 1).copied().unwrap_or(h);
+                self.step(&taus[s * n..(s + 1) * n], end - start);
+            }
+            return;
+        }
+        for i in 0..n {
+            let a0 = self.accel[i];
+            self.v_half[i] = self.qd[i] + 0.5 * h * a0;
+            self.q_end[i] = self.q[i] + h * self.v_half[i] + self.fold_q[i];
+            self.qd_end[i] = self.qd[i] + h * a0 + self.fold_v[i];
+        }
+        let (q_end, qd_end) = (
+            std::mem::take(&mut self.q_end),
+            std::mem::take(&mut self.qd_end),
+        );
+        self.evaluate(&q_end, &qd_end, &taus[(starts.len() - 1) * n..]);
+        self.fold_end(taus, starts, h);
+        for i in 0..n {
+            self.q[i] = q_end[i];
+            self.qd[i] = self.v_half[i] + 0.5 * h * self.accel[i] + self.fold_trapezoid[i];
+        }
+        (self.q_end, self.qd_end) = (q_end, qd_end);
+    }
+
+    /// The end mass matrix's share of each change in the end velocity, into
+    /// `fold_trapezoid`; a singular M1 takes M0's share instead.
+    fn fold_end(&mut self, taus: &[f64], starts: &[f64], h: f64) {
+        let n = self.q.len();
+        let mb = &self.world.multibody_joints[self.links[0].multibody];
+        for (s, &start) in starts.iter().enumerate().skip(1) {
+            self.dtau.fill(0.0);
+            for i in 0..n {
+                self.dtau[self.dofs[i]] = taus[s * n + i] - taus[(s - 1) * n + i];
+            }
+            let r = h - start;
+            let share = r - r * r / (2.0 * h) - 0.5 * h;
+            if !mb.inv_augmented_mass().solve_mut(&mut self.dtau) {
+                continue; // this change then counts M0's share only
+            }
+            for i in 0..n {
+                self.fold_trapezoid[i] += share * self.dtau[self.dofs[i]];
+            }
+        }
+    }
+
+    /// a0 under the first segment's torques, and the corrections of the later segments'
+    /// changes (`fold_q`, `fold_v`, `fold_trapezoid`); false if the mass matrix is singular.
+    fn fold(&mut self, taus: &[f64], starts: &[f64], h: f64) -> bool {
+        let n = self.q.len();
+        if !self.accel_valid {
+            self.evaluate_here(&taus[..n]);
+        } else if self.accel_tau != taus[..n] {
+            self.retorque(&taus[..n]);
+        }
+        self.fold_q.fill(0.0);
+        self.fold_v.fill(0.0);
+        self.fold_trapezoid.fill(0.0);
+        let mb = &self.world.multibody_joints[self.links[0].multibody];
+        for (s, &start) in starts.iter().enumerate().skip(1) {
+            self.dtau.fill(0.0);
+            for i in 0..n {
+                self.dtau[self.dofs[i]] = taus[s * n + i] - taus[(s - 1) * n + i];
+            }
+            if !mb.inv_augmented_mass().solve_mut(&mut self.dtau) {
+                return false;
+            }
+            let r = h - start;
+            for i in 0..n {
+                let da = self.dtau[self.dofs[i]];
+                self.fold_q[i] += 0.5 * r * r * da;
+                self.fold_v[i] += r * da;
+                self.fold_trapezoid[i] += r * r / (2.0 * h) * da;
+            }
+        }
+        true
     }
 
     /// rapier's accelerations at the arm's own state under `tau`, into `accel`.
@@ -572,6 +681,27 @@ impl Arm {
         match self {
             Arm::Rapier(a) => a.step(tau, h),
             Arm::Analytic(a) => a.step(tau, h),
+        }
+    }
+
+    /// Whether a step may hold torque changes ([`RapierArm::step_folded`]): only rapier's
+    /// dynamics fold them; the others split their steps at each change.
+    pub fn folds(&self) -> bool {
+        matches!(self, Arm::Rapier(a) if a.folds())
+    }
+
+    /// Advance by `h` seconds under torques that change inside the step (see
+    /// [`RapierArm::step_folded`]); an arm that does not fold takes a step per segment.
+    pub fn step_folded(&mut self, taus: &[f64], starts: &[f64], h: f64) {
+        match self {
+            Arm::Rapier(a) => a.step_folded(taus, starts, h),
+            Arm::Analytic(a) => {
+                let n = taus.len() / starts.len();
+                for (s, &start) in starts.iter().enumerate() {
+                    let end = starts.get(s + 1).copied().unwrap_or(h);
+                    a.step(&taus[s * n..(s + 1) * n], end - start);
+                }
+            }
         }
     }
 

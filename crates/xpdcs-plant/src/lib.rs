@@ -3,11 +3,13 @@
 //! drive its motors.
 //!
 //! Time is integer nanoseconds ([`xpdcs_time`]), so every instant is exact and a run is
-//! reproducible bit for bit. A torque command takes effect exactly at its instant: the
-//! integration step is split there, and the command is held until the next one (zero-order
-//! hold). Between events the arm is integrated in equal steps no longer than
-//! `period / substeps`, so the substeps set the integration accuracy and nothing else. A
-//! delayed sensor reads the state latched exactly `delay_s` before its sample.
+//! reproducible bit for bit. A torque command takes effect exactly at its instant and is
+//! held until the next one (zero-order hold). [`Plant::advance_to`] splits the integration
+//! step there; [`Plant::advance_through`], given the commands of a span ahead, folds them
+//! into rapier's steps instead, one evaluation a step however many land in it. Between
+//! events the arm is integrated in equal steps no longer than `period / substeps`, so the
+//! substeps set the integration accuracy and nothing else. A delayed sensor reads the state
+//! latched exactly `delay_s` before its sample.
 //!
 //! ```
 //! use xpdcs_plant::{Plant, PlantSettings};
@@ -35,7 +37,7 @@ use xpdcs_time::{Clock, Ns, ns, seconds};
 
 /// Substeps per control period unless configured: the longest integration step is
 /// `period / substeps`. At 800 Hz one step per period on rapier's dynamics keeps every
-/// settled error of figures 4 and 5 within 0.005 % of the RK4 oracle's at 64 (EXPERIMENTS.md,
+/// settled error of figures 4 and 5 within 0.006 % of the RK4 oracle's at 64 (EXPERIMENTS.md,
 /// "Plant accuracy and cost"). A stiffer gear may need more: a plant refuses a step its
 /// drives cannot resolve, and says how many substeps would do.
 pub const DEFAULT_SUBSTEPS: usize = 1;
@@ -119,6 +121,31 @@ impl std::fmt::Display for PlantError {
 
 impl std::error::Error for PlantError {}
 
+/// What a drive is told to do.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Action {
+    /// Hold this torque, N m (N on a prismatic joint).
+    Torque(f64),
+    /// Brake dynamically ([`Plant::brake`]).
+    Brake {
+        /// The damping, N m s / rad.
+        damping: f64,
+        /// The largest braking torque, N m.
+        limit: f64,
+    },
+}
+
+/// A drive's command at its instant, for [`Plant::advance_through`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimedCommand {
+    /// When it takes effect, ns.
+    pub at: Ns,
+    /// Which joint's drive.
+    pub joint: usize,
+    /// What it does.
+    pub action: Action,
+}
+
 /// A delayed sensor's latched states: (tick, q, qd), oldest first.
 #[derive(Debug, Clone)]
 struct Latch {
@@ -148,6 +175,12 @@ pub struct Plant {
     latches: Vec<Option<Latch>>,
     payload: Option<Payload>,
     steps: u64,
+    /// Commands inside a step enter the arm's one evaluation (rapier's dynamics with
+    /// drives that hold no state); otherwise each splits the step.
+    folds: bool,
+    /// Scratch of a folded step: the link torques of each segment, and its start (s).
+    segment_torques: Vec<f64>,
+    segment_starts: Vec<f64>,
 }
 
 impl Plant {
@@ -205,7 +238,11 @@ impl Plant {
             latches,
             payload: settings.payload,
             steps: 0,
+            folds: false,
+            segment_torques: Vec::with_capacity(8 * n),
+            segment_starts: Vec::with_capacity(8),
         };
+        plant.folds = plant.arm.folds() && settings.drives.iter().all(|d| !d.is_two_mass());
         plant.set_state(&vec![0.0; n], &vec![0.0; n]);
         Ok(plant)
     }
@@ -263,6 +300,117 @@ impl Plant {
         self.braking[joint] = Some((damping.min(stable), limit));
     }
 
+    /// Apply `command` now.
+    pub fn apply(&mut self, command: &TimedCommand) {
+        match command.action {
+            Action::Torque(torque) => self.command(command.joint, torque),
+            Action::Brake { damping, limit } => self.brake(command.joint, damping, limit),
+        }
+    }
+
+    /// Integrate to `end` (ns), each of `commands` (in time order, at instants from now to
+    /// `end`) taking effect exactly at its instant: the same motion as [`Plant::advance_to`]
+    /// to each command's instant and [`Plant::apply`] there. On rapier's dynamics with
+    /// stateless drives the commands inside a step do not split it: the step costs one
+    /// evaluation however many land in it ([`RapierArm::step_folded`]). A command at `end`
+    /// takes effect after it.
+    pub fn advance_through(&mut self, end: Ns, commands: &[TimedCommand]) {
+        if !self.folds {
+            for command in commands {
+                self.advance_to(command.at);
+                self.apply(command);
+            }
+            self.advance_to(end);
+            return;
+        }
+        let mut next = 0;
+        self.due();
+        while self.now < end {
+            while let Some(c) = commands.get(next).filter(|c| c.at <= self.now) {
+                self.apply(c);
+                next += 1;
+            }
+            let until = self.next_break(end);
+            let inside = commands[next..].iter().take_while(|c| c.at < until).count();
+            self.integrate_folded(until, &commands[next..next + inside]);
+            next += inside;
+            self.due();
+        }
+        for command in &commands[next..] {
+            self.apply(command);
+        }
+    }
+
+    /// From now to `end` in equal steps no longer than the maximum step, `changes` (inside
+    /// the span, in order) folded into the steps they land in.
+    fn integrate_folded(&mut self, end: Ns, changes: &[TimedCommand]) {
+        let n = self.dof();
+        let span = (end - self.now) as f64;
+        let steps = ((span / self.max_step_ns) - 1e-9).ceil().max(1.0) as u64;
+        let h_ns = span / steps as f64;
+        let h = h_ns * 1e-9;
+        let start = seconds(self.now);
+        let mut next = 0;
+        for i in 0..steps {
+            self.attach_payload_due(start + i as f64 * h);
+            // Offsets in ns from the span's start, as f64: a step's ends are fractions.
+            let (s0, s1) = (i as f64 * h_ns, (i + 1) as f64 * h_ns);
+            let from = self.now;
+            let offset = |c: &TimedCommand| (c.at - from) as f64;
+            while let Some(c) = changes.get(next).filter(|c| offset(c) <= s0) {
+                self.apply(c);
+                next += 1;
+            }
+            self.segment_torques.clear();
+            self.segment_starts.clear();
+            self.segment_starts.push(0.0);
+            self.push_segment_torques(h);
+            while let Some(&c) = changes.get(next).filter(|c| offset(c) < s1) {
+                self.apply(&c);
+                next += 1;
+                let at = (offset(&c) - s0) * 1e-9;
+                // Commands of one instant make one segment.
+                if self.segment_starts.last() == Some(&at) {
+                    self.segment_torques
+                        .truncate(self.segment_torques.len() - n);
+                } else {
+                    self.segment_starts.push(at);
+                }
+                self.push_segment_torques(h);
+            }
+            let (torques, starts) = (&self.segment_torques, &self.segment_starts);
+            self.arm.step_folded(torques, starts, h);
+            let last = &self.segment_torques[self.segment_torques.len() - n..];
+            self.link_torque.copy_from_slice(last);
+            self.arm.state(&mut self.q, &mut self.qd);
+        }
+        self.steps += steps;
+        self.now = end;
+    }
+
+    /// Attach the payload if it is due at `t` (s), the start of a step.
+    fn attach_payload_due(&mut self, t: f64) {
+        if let Some(payload) = self.payload
+            && t >= payload.attach_s
+        {
+            self.arm
+                .attach_payload(payload.mass_kg, &payload.position, &self.robot);
+            self.payload = None;
+        }
+    }
+
+    /// The link torques the drives put on now, at the step's starting state, appended to
+    /// the segments' (a stateless drive's torque does not depend on the step).
+    fn push_segment_torques(&mut self, h: f64) {
+        for (j, drive) in self.drives.iter_mut().enumerate() {
+            if let Some((damping, limit)) = self.braking[j] {
+                self.commanded[j] = (-damping * self.qd[j]).clamp(-limit, limit);
+            }
+            let torque = drive.step(self.commanded[j], self.q[j], self.qd[j], h);
+            self.segment_torques.push(torque);
+        }
+    }
+
     /// When joint `joint`'s sensor latches the state of tick `k`: `delay` before it.
     fn latch_at(&self, latch: &Latch) -> Ns {
         self.clock
@@ -318,13 +466,7 @@ impl Plant {
         let h = span / steps as f64 * 1e-9;
         let start = seconds(self.now);
         for i in 0..steps {
-            if let Some(payload) = self.payload
-                && start + i as f64 * h >= payload.attach_s
-            {
-                self.arm
-                    .attach_payload(payload.mass_kg, &payload.position, &self.robot);
-                self.payload = None;
-            }
+            self.attach_payload_due(start + i as f64 * h);
             for (j, drive) in self.drives.iter_mut().enumerate() {
                 if let Some((damping, limit)) = self.braking[j] {
                     self.commanded[j] = (-damping * self.qd[j]).clamp(-limit, limit);

@@ -1,9 +1,11 @@
 //! The arm as a logical process: integrated from event to event in virtual time.
 //!
-//! Its events are the drives' commands (each applied exactly at its instant, the
-//! integration step split there) and the sampling instants t_k, at which it hands every
-//! actuator the state it reads (its sensor model included). It never integrates past an
-//! event it has not been told about: the engine's horizon guarantees that.
+//! Its events are the drives' commands (each applied exactly at its instant) and the
+//! sampling instants t_k, at which it hands every actuator the state it reads (its sensor
+//! model included). Nothing observes the arm between two samples, so it integrates a whole
+//! period at each sample, with the period's commands at their instants
+//! ([`Plant::advance_through`]). It never integrates past an event it has not been told
+//! about: the engine's horizon guarantees that.
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -11,7 +13,7 @@ use std::collections::BinaryHeap;
 use iceoryx2::prelude::Service;
 use xpdcs_control::{ErrorNorms, Reference, Setpoint};
 use xpdcs_log::{Logger, NONE, TickRecord};
-use xpdcs_plant::Plant;
+use xpdcs_plant::{Action, Plant, TimedCommand};
 use xpdcs_topology::{NEVER, Ns};
 
 use crate::error::{ErrorKind, RunError};
@@ -55,6 +57,9 @@ pub(crate) struct PlantLp<S: Service> {
     pub norms: ErrorNorms,
     pub record: PlantRecord,
     drives: BinaryHeap<Pending>,
+    /// The commands whose instants have passed since the last sample, in order: the plant
+    /// integrates through them at the next.
+    period: Vec<TimedCommand>,
     sense: Vec<Outlet<S>>,
     inputs: Vec<Input<S>>,
     /// Its iceoryx2 node, which takes over SIGINT and SIGTERM: the engine checks for them.
@@ -119,6 +124,7 @@ impl<S: Service> PlantLp<S> {
             norms: ErrorNorms::new(n),
             record,
             drives: BinaryHeap::with_capacity(8 * n),
+            period: Vec::with_capacity(8 * n),
             sense,
             inputs,
             _ports: ports,
@@ -208,7 +214,6 @@ impl<S: Service> PlantLp<S> {
             if at >= horizon {
                 break;
             }
-            self.plant.advance_to(at);
             self.now = at;
             // A command of this instant before its sample: drives are messages, and a
             // process's own timer comes after the messages of its instant.
@@ -223,6 +228,8 @@ impl<S: Service> PlantLp<S> {
                     f64::from_bits(brake),
                 );
             } else {
+                self.plant.advance_through(at, &self.period);
+                self.period.clear();
                 self.tick(log)?;
             }
         }
@@ -237,11 +244,15 @@ impl<S: Service> PlantLp<S> {
     }
 
     fn drive(&mut self, at: Ns, joint: usize, tick: u64, torque: f64, brake: f64) {
-        if brake > 0.0 {
-            self.plant.brake(joint, brake, torque);
+        let action = if brake > 0.0 {
+            Action::Brake {
+                damping: brake,
+                limit: torque,
+            }
         } else {
-            self.plant.command(joint, torque);
-        }
+            Action::Torque(torque)
+        };
+        self.period.push(TimedCommand { at, joint, action });
         if tick == crate::packet::MONITOR {
             return; // the safety monitor's, not a command of the controller
         }

@@ -347,10 +347,43 @@ pub fn catch_termination() {
             FetchableSignal::Hangup,
         ];
         // The guard would restore the defaults on drop: they stay caught for the process.
-        if let Ok(guard) = SignalHandler::register_multiple_signals(&signals, &on_termination) {
+        let registered = termination_held(|| {
+            SignalHandler::register_multiple_signals(&signals, &on_termination)
+        });
+        if let Ok(guard) = registered {
             std::mem::forget(guard);
         }
     });
+}
+
+/// Run `f` with SIGINT, SIGTERM and SIGHUP held back on this thread, delivered once it
+/// returns. iceoryx2 installs its handlers while holding a mutex that its handler takes
+/// too, so one of these signals arriving in between deadlocked the process (caught by
+/// `a_signal_at_any_moment_leaves_a_finished_log`: a run hung at SIGTERM in
+/// `catch_termination`). A process-directed signal goes to a thread that does not hold it
+/// back: in a multi-threaded process another thread may take it, and its handler then only
+/// waits for the registration to end.
+#[allow(unsafe_code)] // the one POSIX call std has no safe form of
+fn termination_held<T>(f: impl FnOnce() -> T) -> T {
+    // SAFETY: sigset_t is plain data that sigemptyset initialises; pthread_sigmask only
+    // reads `held` and writes `before`, both live for the calls.
+    let before = unsafe {
+        let mut held: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut held);
+        for signal in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+            libc::sigaddset(&mut held, signal);
+        }
+        let mut before: libc::sigset_t = std::mem::zeroed();
+        libc::pthread_sigmask(libc::SIG_BLOCK, &held, &mut before);
+        before
+    };
+    let result = f();
+    // SAFETY: restores the mask read above; a held signal is delivered now, with the
+    // registration's mutex free.
+    unsafe {
+        libc::pthread_sigmask(libc::SIG_SETMASK, &before, std::ptr::null_mut());
+    }
+    result
 }
 
 fn wake_name(actor: &str) -> String {

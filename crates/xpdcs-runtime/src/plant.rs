@@ -19,7 +19,7 @@ use xpdcs_topology::{NEVER, Ns};
 use crate::error::{ErrorKind, RunError};
 use crate::packet::{Done, Message};
 use crate::plan::{Lp, MAX_HOPS, PLANT, Plan, lp_of};
-use crate::transport::{Input, Isolation, Outlet, Ports, Qos};
+use crate::transport::{Fabric, Input, Outlet, Ports, Qos};
 
 /// A joint position beyond this many rad (or m) is a diverged run, not a motion.
 pub const DIVERGED_POSITION: f64 = 1e6;
@@ -85,17 +85,13 @@ impl<S: Service> std::fmt::Debug for PlantLp<S> {
 
 impl<S: Service> PlantLp<S> {
     pub fn new(
-        isolation: &Isolation,
+        fabric: Fabric,
         plan: std::sync::Arc<Plan>,
         plant: Plant,
         reference: &Reference,
         progress: Option<crate::options::Progress>,
     ) -> Result<Self, RunError> {
-        let ports = Ports::<S>::with_signals(
-            isolation,
-            &plan.actor_name(PLANT),
-            iceoryx2::prelude::SignalHandlingMode::HandleTerminationRequests,
-        )?;
+        let ports = Ports::<S>::with_signals(fabric, &plan.actor_name(PLANT))?;
         let n = plan.dof();
         let mut inputs = Vec::new();
         let mut sense = Vec::new();

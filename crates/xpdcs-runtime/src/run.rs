@@ -19,7 +19,7 @@ use crate::plan::{Lp, Plan, PlanSpec};
 use crate::plant::{PlantLp, PlantRecord};
 use crate::roles::Role;
 use crate::summary::{Parts, Summary};
-use crate::transport::Isolation;
+use crate::transport::{Fabric, Isolation, LocalBus};
 use crate::wire::{WireNetwork, serve};
 
 /// Everything a run produced.
@@ -206,21 +206,17 @@ struct Actors<'a> {
 }
 
 impl Actors<'_> {
-    fn plant<S: Service>(&self) -> Result<PlantLp<S>, RunError> {
+    fn plant<S: Service>(&self, fabric: Fabric) -> Result<PlantLp<S>, RunError> {
         let e = self.experiment;
         let plant =
             Plant::new(&e.robot, &e.plant, self.plan.clock.rate_hz).map_err(RunError::plant)?;
         PlantLp::new(
-            self.isolation,
+            fabric,
             self.plan.clone(),
             plant,
             &e.reference,
             self.options.progress.clone(),
         )
-    }
-
-    fn transputer<S: Service>(&self, id: NodeId) -> Result<Transputer<S>, RunError> {
-        transputer(self.isolation, self.plan.clone(), id, self.experiment)
     }
 
     fn engine<S: Service>(
@@ -239,11 +235,14 @@ impl Actors<'_> {
         )
     }
 
-    /// One thread, one global event queue: the reference.
+    /// One thread, one global event queue: the reference. Its actors share the thread,
+    /// so their messages go through the thread's queues, not iceoryx2.
     fn inline(&self) -> Result<Finished, RunError> {
-        let mut plant = self.plant::<local::Service>()?;
+        let bus = LocalBus::default();
+        let fabric = Fabric::InProcess(self.isolation, &bus);
+        let mut plant = self.plant::<local::Service>(fabric)?;
         let nodes = (0..self.plan.topology.topology.nodes.len())
-            .map(|id| self.transputer::<local::Service>(id))
+            .map(|id| transputer::<local::Service>(fabric, self.plan.clone(), id, self.experiment))
             .collect::<Result<Vec<_>, _>>()?;
         if !(plant.connected() && nodes.iter().all(Transputer::connected)) {
             return Err(RunError::new(
@@ -265,7 +264,7 @@ impl Actors<'_> {
 
     /// A thread per transputer; the plant and the engine on this one.
     fn threaded(&self) -> Result<Finished, RunError> {
-        let mut plant = self.plant::<local::Service>()?;
+        let mut plant = self.plant::<local::Service>(Fabric::Iceoryx(self.isolation))?;
         let handles: Vec<_> = (0..self.plan.topology.topology.nodes.len())
             .map(|id| {
                 let (isolation, plan, experiment) = (
@@ -278,7 +277,7 @@ impl Actors<'_> {
                     // Ports are not Send: each actor builds its own node on its thread.
                     .spawn(move || {
                         let node = transputer::<local::Service>(
-                            &isolation,
+                            Fabric::Iceoryx(&isolation),
                             plan.clone(),
                             id,
                             &experiment,
@@ -341,7 +340,7 @@ impl Actors<'_> {
     /// A process per transputer (`xpdcs node`), supervised: a child that exits before the
     /// end stops the run with an error naming it.
     fn processes(&self, launcher: &Launcher) -> Result<Finished, RunError> {
-        let mut plant = self.plant::<ipc::Service>()?;
+        let mut plant = self.plant::<ipc::Service>(Fabric::Iceoryx(self.isolation))?;
         let children = std::cell::RefCell::new(Vec::new());
         let ran = self.supervised(&mut plant, launcher, &children);
         let mut children = children.into_inner();
@@ -465,13 +464,13 @@ fn kill_all(children: &mut Vec<(usize, std::process::Child)>) {
 }
 
 fn transputer<S: Service>(
-    isolation: &Isolation,
+    fabric: Fabric,
     plan: Arc<Plan>,
     id: NodeId,
     experiment: &Experiment,
 ) -> Result<Transputer<S>, RunError> {
     let role = Role::new(&plan, id, &experiment.controller, &experiment.reference)?;
-    Transputer::new(isolation, plan, id, role)
+    Transputer::new(fabric, plan, id, role)
 }
 
 /// One transputer of a process-isolated run: `xpdcs node` calls this.
@@ -481,7 +480,8 @@ pub fn serve_node(
     id: NodeId,
     experiment: &Experiment,
 ) -> Result<(), RunError> {
-    let node = transputer::<ipc::Service>(isolation, plan.clone(), id, experiment)?;
+    let node =
+        transputer::<ipc::Service>(Fabric::Iceoryx(isolation), plan.clone(), id, experiment)?;
     serve(node, &plan, id, isolation.paced)
 }
 

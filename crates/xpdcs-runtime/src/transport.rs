@@ -1,9 +1,14 @@
-//! iceoryx2 plumbing: one node per actor, a publish-subscribe service per link direction
-//! and per physical wire, and an event service per actor for wake-ups.
+//! The actors' transport: iceoryx2 between threads and processes (one node per actor, a
+//! publish-subscribe service per link direction and per physical wire, and an event
+//! service per actor for wake-ups), and plain queues between actors that share one thread
+//! (inline isolation), behind the same ports.
 //!
 //! Data between actors never wakes anyone: an actor acts only when the engine grants it
 //! time, so only the engine's grants and the actors' reports notify.
 
+use std::cell::{Cell, RefCell};
+use std::collections::{HashMap, VecDeque};
+use std::rc::Rc;
 use std::time::Duration;
 
 use iceoryx2::port::listener::Listener;
@@ -96,6 +101,81 @@ impl Isolation {
 
 type PubSub<S> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, Packet, ()>;
 
+/// What an actor's ports are built on.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Fabric<'a> {
+    /// iceoryx2 services under the run's isolation: thread and process actors.
+    Iceoryx(&'a Isolation),
+    /// Queues of one thread, for actors the engine calls in turn (inline isolation): a
+    /// message is a copy into a queue, with the same order, depth and overflow rule as its
+    /// iceoryx2 service.
+    InProcess(&'a Isolation, &'a LocalBus),
+}
+
+/// The queues of the actors of one thread, by service name.
+#[derive(Debug, Default, Clone)]
+pub(crate) struct LocalBus(Rc<RefCell<HashMap<String, Rc<LocalQueue>>>>);
+
+impl LocalBus {
+    /// The queue of `service`, made on first use with `qos`'s depth and overflow rule.
+    fn queue(&self, service: &str, qos: Qos) -> Rc<LocalQueue> {
+        self.0
+            .borrow_mut()
+            .entry(service.to_string())
+            .or_insert_with(|| {
+                Rc::new(LocalQueue {
+                    packets: RefCell::new(VecDeque::with_capacity(depth(qos))),
+                    depth: depth(qos),
+                    overwrites: qos == Qos::Sense,
+                    listened: Cell::new(false),
+                })
+            })
+            .clone()
+    }
+}
+
+/// One service's queue between two actors of one thread.
+#[derive(Debug)]
+struct LocalQueue {
+    packets: RefCell<VecDeque<Packet>>,
+    /// The iceoryx2 service's subscriber buffer.
+    depth: usize,
+    /// A full queue drops its oldest (a sense wire) instead of refusing.
+    overwrites: bool,
+    /// The receiver has subscribed.
+    listened: Cell<bool>,
+}
+
+/// An outlet's sending end.
+#[derive(Debug)]
+enum Sender<S: Service> {
+    Iceoryx {
+        service: PubSub<S>,
+        publisher: Publisher<S, Packet, ()>,
+        notifier: Option<Notifier<S>>,
+    },
+    InProcess(Rc<LocalQueue>),
+}
+
+/// An input's receiving end.
+#[derive(Debug)]
+enum Receiver<S: Service> {
+    Iceoryx(Subscriber<S, Packet, ()>),
+    InProcess(Rc<LocalQueue>),
+}
+
+impl<S: Service> Receiver<S> {
+    fn next(&self) -> Result<Option<Packet>, RunError> {
+        match self {
+            Receiver::Iceoryx(subscriber) => Ok(subscriber
+                .receive()
+                .map_err(|e| RunError::transport("receive", e))?
+                .map(|sample| *sample)),
+            Receiver::InProcess(queue) => Ok(queue.packets.borrow_mut().pop_front()),
+        }
+    }
+}
+
 /// What a service is for; both ends open it with the same settings.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Qos {
@@ -114,9 +194,7 @@ pub enum Qos {
 /// service wakes its receiver.
 #[derive(Debug)]
 pub struct Outlet<S: Service> {
-    service: PubSub<S>,
-    publisher: Publisher<S, Packet, ()>,
-    notifier: Option<Notifier<S>>,
+    sender: Sender<S>,
     name: String,
 }
 
@@ -124,10 +202,22 @@ impl<S: Service> Outlet<S> {
     /// Send (and wake the receiver if the service does). A full queue is an error, never a
     /// silent drop, except on a sense wire, whose oldest samples are stale anyway.
     pub fn send(&self, packet: Packet) -> Result<(), RunError> {
-        let delivered = self
-            .publisher
-            .send_copy(packet)
-            .map_err(|e| RunError::transport("send", e))?;
+        let delivered = match &self.sender {
+            Sender::Iceoryx { publisher, .. } => publisher
+                .send_copy(packet)
+                .map_err(|e| RunError::transport("send", e))?,
+            Sender::InProcess(queue) => {
+                let mut packets = queue.packets.borrow_mut();
+                if queue.overwrites && packets.len() == queue.depth {
+                    packets.pop_front();
+                }
+                let room = queue.listened.get() && packets.len() < queue.depth;
+                if room {
+                    packets.push_back(packet);
+                }
+                usize::from(room)
+            }
+        };
         if delivered == 0 {
             return Err(RunError::new(
                 crate::error::ErrorKind::Transport,
@@ -143,36 +233,37 @@ impl<S: Service> Outlet<S> {
     /// Wake the receiver without sending anything (a no-op where the service does not
     /// wake its receiver).
     pub fn wake(&self) -> Result<(), RunError> {
-        match &self.notifier {
-            Some(n) => n
+        match &self.sender {
+            Sender::Iceoryx {
+                notifier: Some(n), ..
+            } => n
                 .notify()
                 .map(|_| ())
                 .map_err(|e| RunError::transport("notify", e)),
-            None => Ok(()),
+            _ => Ok(()),
         }
     }
 
     /// Whether the receiving subscriber exists yet (the handshake before the run).
     pub fn connected(&self) -> bool {
-        self.service.dynamic_config().number_of_subscribers() > 0
+        match &self.sender {
+            Sender::Iceoryx { service, .. } => service.dynamic_config().number_of_subscribers() > 0,
+            Sender::InProcess(queue) => queue.listened.get(),
+        }
     }
 }
 
 /// One input: a subscriber and the service's name (for errors).
 #[derive(Debug)]
 pub struct Input<S: Service> {
-    subscriber: Subscriber<S, Packet, ()>,
+    receiver: Receiver<S>,
     pub name: String,
 }
 
 impl<S: Service> Input<S> {
     /// The next waiting packet, if any.
     pub fn receive(&self) -> Result<Option<Packet>, RunError> {
-        Ok(self
-            .subscriber
-            .receive()
-            .map_err(|e| RunError::transport("receive", e))?
-            .map(|sample| *sample))
+        self.receiver.next()
     }
 
     /// Hand every waiting packet to `handle`; returns how many there were.
@@ -181,12 +272,8 @@ impl<S: Service> Input<S> {
         mut handle: impl FnMut(&Packet) -> Result<(), RunError>,
     ) -> Result<usize, RunError> {
         let mut count = 0;
-        while let Some(sample) = self
-            .subscriber
-            .receive()
-            .map_err(|e| RunError::transport("receive", e))?
-        {
-            handle(&sample)?;
+        while let Some(packet) = self.receiver.next()? {
+            handle(&packet)?;
             count += 1;
         }
         Ok(count)
@@ -211,12 +298,14 @@ pub(crate) fn take_mail<'a, S: Service + 'a>(
     Ok(())
 }
 
-/// The endpoint of one actor: its node and its wake-up listener.
+/// The endpoint of one actor: its iceoryx2 node and its wake-up listener, or the queues of
+/// its thread (an in-process actor has a node only to take over the signals).
 #[derive(Debug)]
 pub struct Ports<S: Service> {
-    pub node: Node<S>,
+    node: Option<Node<S>>,
     wake: bool,
-    listener: Listener<S>,
+    listener: Option<Listener<S>>,
+    bus: Option<LocalBus>,
 }
 
 /// Queue depth of a service: far more than one grant puts on a link.
@@ -225,51 +314,117 @@ const BUFFER: usize = 64;
 /// Queue depth of a report service: the end-of-run statistics come in one burst.
 const REPORT_BUFFER: usize = 512;
 
+/// The subscriber buffer of a service of `qos`.
+fn depth(qos: Qos) -> usize {
+    if qos == Qos::Report {
+        REPORT_BUFFER
+    } else {
+        BUFFER
+    }
+}
+
 impl<S: Service> Ports<S> {
-    /// A node for actor `name`, listening on its wake-up event.
-    pub fn new(isolation: &Isolation, name: &str) -> Result<Self, RunError> {
-        Self::with_signals(isolation, name, SignalHandlingMode::Disabled)
+    /// The ports of actor `name`: a node listening on its wake-up event, or its thread's
+    /// queues.
+    pub(crate) fn new(fabric: Fabric, name: &str) -> Result<Self, RunError> {
+        match fabric {
+            Fabric::Iceoryx(isolation) => {
+                Self::iceoryx(isolation, name, SignalHandlingMode::Disabled)
+            }
+            Fabric::InProcess(_, bus) => Ok(Ports {
+                node: None,
+                wake: false,
+                listener: None,
+                bus: Some(bus.clone()),
+            }),
+        }
     }
 
-    /// A node that takes over SIGINT and SIGTERM (the engine's: it ends the run cleanly and
-    /// finishes the log; see [`termination_requested`]).
-    pub fn with_signals(
+    /// Ports whose node takes over SIGINT and SIGTERM (the plant's: the engine then ends
+    /// the run cleanly and finishes the log; see [`termination_requested`]).
+    pub(crate) fn with_signals(fabric: Fabric, name: &str) -> Result<Self, RunError> {
+        let signals = SignalHandlingMode::HandleTerminationRequests;
+        match fabric {
+            Fabric::Iceoryx(isolation) => Self::iceoryx(isolation, name, signals),
+            Fabric::InProcess(isolation, bus) => Ok(Ports {
+                node: Some(node(isolation, name, signals)?),
+                wake: false,
+                listener: None,
+                bus: Some(bus.clone()),
+            }),
+        }
+    }
+
+    fn iceoryx(
         isolation: &Isolation,
         name: &str,
         signals: SignalHandlingMode,
     ) -> Result<Self, RunError> {
-        let config = isolation.config()?;
-        let node = NodeBuilder::new()
-            .config(&config)
-            .signal_handling_mode(signals)
-            .create::<S>()
-            .map_err(|e| RunError::transport(&format!("node {name}"), e))?;
+        let node = node(isolation, name, signals)?;
         let listener = event_service(&node, &wake_name(name))?
             .listener_builder()
             .create()
             .map_err(|e| RunError::transport("listener", e))?;
         Ok(Ports {
-            node,
+            node: Some(node),
             wake: isolation.wake,
-            listener,
+            listener: Some(listener),
+            bus: None,
         })
     }
 
+    /// The iceoryx2 node of ports that are not in-process.
+    fn iceoryx_node(&self) -> &Node<S> {
+        self.node.as_ref().expect("ports without a bus have a node")
+    }
+}
+
+/// An iceoryx2 node for actor `name`, taking over the signals or not.
+fn node<S: Service>(
+    isolation: &Isolation,
+    name: &str,
+    signals: SignalHandlingMode,
+) -> Result<Node<S>, RunError> {
+    let config = isolation.config()?;
+    NodeBuilder::new()
+        .config(&config)
+        .signal_handling_mode(signals)
+        .create::<S>()
+        .map_err(|e| RunError::transport(&format!("node {name}"), e))
+}
+
+impl<S: Service> Ports<S> {
     /// Subscribe to `service`.
     pub fn listen(&self, service: &str, qos: Qos) -> Result<Input<S>, RunError> {
-        let subscriber = pubsub_service(&self.node, service, qos)?
-            .subscriber_builder()
-            .create()
-            .map_err(|e| RunError::transport(&format!("subscriber {service}"), e))?;
+        let receiver = match &self.bus {
+            Some(bus) => {
+                let queue = bus.queue(service, qos);
+                queue.listened.set(true);
+                Receiver::InProcess(queue)
+            }
+            None => Receiver::Iceoryx(
+                pubsub_service(self.iceoryx_node(), service, qos)?
+                    .subscriber_builder()
+                    .create()
+                    .map_err(|e| RunError::transport(&format!("subscriber {service}"), e))?,
+            ),
+        };
         Ok(Input {
-            subscriber,
+            receiver,
             name: service.to_string(),
         })
     }
 
     /// Publish on `service`, whose receiver is actor `receiver`.
     pub fn outlet(&self, service: &str, receiver: &str, qos: Qos) -> Result<Outlet<S>, RunError> {
-        let factory = pubsub_service(&self.node, service, qos)?;
+        if let Some(bus) = &self.bus {
+            return Ok(Outlet {
+                sender: Sender::InProcess(bus.queue(service, qos)),
+                name: service.to_string(),
+            });
+        }
+        let node = self.iceoryx_node();
+        let factory = pubsub_service(node, service, qos)?;
         let strategy = match qos {
             Qos::Report => BackpressureStrategy::RetryUntilDelivered,
             _ => BackpressureStrategy::DiscardData,
@@ -282,7 +437,7 @@ impl<S: Service> Ports<S> {
         let wakes = self.wake && matches!(qos, Qos::Report | Qos::Grant);
         let notifier = if wakes {
             Some(
-                event_service(&self.node, &wake_name(receiver))?
+                event_service(node, &wake_name(receiver))?
                     .notifier_builder()
                     .create()
                     .map_err(|e| RunError::transport("notifier", e))?,
@@ -291,17 +446,23 @@ impl<S: Service> Ports<S> {
             None
         };
         Ok(Outlet {
-            service: factory,
-            publisher,
-            notifier,
+            sender: Sender::Iceoryx {
+                service: factory,
+                publisher,
+                notifier,
+            },
             name: service.to_string(),
         })
     }
 
     /// Sleep until a wake-up arrives, `timeout` passes or a signal interrupts the sleep
-    /// (callers look at [`termination_requested`] after every wait).
+    /// (callers look at [`termination_requested`] after every wait). In-process actors are
+    /// called, never woken: they do not wait.
     pub fn wait(&self, timeout: Duration) -> Result<(), RunError> {
-        match self.listener.timed_wait(|_| {}, timeout) {
+        let Some(listener) = &self.listener else {
+            return Ok(());
+        };
+        match listener.timed_wait(|_| {}, timeout) {
             Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(()),
             Err(e) => Err(RunError::transport("wait", e)),
         }
@@ -397,11 +558,7 @@ fn service_name(name: &str) -> Result<ServiceName, RunError> {
 /// Every service has one publisher and one subscriber. Sizing services tightly matters:
 /// delivery visits every subscriber slot.
 fn pubsub_service<S: Service>(node: &Node<S>, name: &str, qos: Qos) -> Result<PubSub<S>, RunError> {
-    let buffer = if qos == Qos::Report {
-        REPORT_BUFFER
-    } else {
-        BUFFER
-    };
+    let buffer = depth(qos);
     node.service_builder(&service_name(name)?)
         .publish_subscribe::<Packet>()
         .max_publishers(1)

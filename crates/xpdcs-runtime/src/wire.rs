@@ -12,7 +12,7 @@ use crate::error::{ErrorKind, RunError};
 use crate::node::Transputer;
 use crate::packet::{Done, Final, Message};
 use crate::plan::{Lp, Plan, lp_of};
-use crate::transport::{Input, Isolation, Outlet, Ports, Qos};
+use crate::transport::{Fabric, Input, Isolation, Outlet, Ports, Qos};
 
 /// How long the actors may take to start and connect, and a transputer may wait for its
 /// next grant (the engine's own silence during a run is bounded by `RunOptions::stall`).
@@ -90,7 +90,7 @@ impl<'a, S: Service> WireNetwork<'a, S> {
         supervise: Box<dyn FnMut() -> Result<(), RunError> + 'a>,
         stall: Duration,
     ) -> Result<Self, RunError> {
-        let ports = Ports::<S>::new(isolation, ENGINE)?;
+        let ports = Ports::<S>::new(Fabric::Iceoryx(isolation), ENGINE)?;
         let nodes = plan.topology.topology.nodes.len();
         let mut grants = Vec::with_capacity(nodes);
         let mut reports = Vec::with_capacity(nodes);

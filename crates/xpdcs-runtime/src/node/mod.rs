@@ -22,7 +22,7 @@ use crate::faults::{FaultKind, Target};
 use crate::packet::{Blocked, Done, MONITOR, Message, Stat, wall_ns};
 use crate::plan::{Lp, MAX_HOPS, MAX_VALUES, PLANT, Plan, lp_of};
 use crate::roles::{Role, RoleJob, Timer};
-use crate::transport::{Input, Isolation, Outlet, Ports, Qos};
+use crate::transport::{Fabric, Input, Outlet, Ports, Qos};
 
 /// What a role's process is told.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -159,14 +159,14 @@ impl<S: Service> std::fmt::Debug for Transputer<S> {
 }
 
 impl<S: Service> Transputer<S> {
-    pub fn new(
-        isolation: &Isolation,
+    pub(crate) fn new(
+        fabric: Fabric,
         plan: std::sync::Arc<Plan>,
         id: NodeId,
         role: Role,
     ) -> Result<Self, RunError> {
         let lp = lp_of(id);
-        let ports = Ports::<S>::new(isolation, &plan.actor_name(lp))?;
+        let ports = Ports::<S>::new(fabric, &plan.actor_name(lp))?;
         let mut inputs = Vec::new();
         let mut outlets: Vec<Option<Outlet<S>>> = (0..plan.topology.topology.nodes.len())
             .map(|_| None)

@@ -36,7 +36,7 @@ enum Command {
     /// exactly as `run` does at its start, and refuses what `run` refuses with the same
     /// message. Exits 2 on an invalid file.
     Check(commands::check::CheckArgs),
-    /// Emulate an experiment on a topology: every transputer an actor over iceoryx2.
+    /// Emulate an experiment on a topology: every transputer an actor (over iceoryx2 in threads and processes).
     ///
     /// A discrete-event emulation in virtual time: each transputer runs its role's processes on
     /// its emulated CPU, messages cross links hop by hop as the protocol allows, and the arm

@@ -1,6 +1,7 @@
 //! The emulator: every transputer of a topology is a logical process of a discrete-event
-//! emulation in virtual time, and an actor that meets the others only through iceoryx2
-//! publish-subscribe services laid out by the topology, one per link direction.
+//! emulation in virtual time, and an actor that meets the others only through channels laid
+//! out by the topology, one per link direction: iceoryx2 publish-subscribe services between
+//! threads and processes, the thread's own queues between the actors of one thread.
 //!
 //! Each transputer emulates its T800: its role's occam-like processes on a CPU with two
 //! priority levels, its link engines (a message of n bytes occupies a link direction for

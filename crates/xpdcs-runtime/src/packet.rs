@@ -100,7 +100,7 @@ pub struct Data {
     pub hops: usize,
     pub hop_end: [Ns; MAX_HOPS],
     /// Wall clock: when the source sent it, when this hop began, and each earlier hop's
-    /// wall-clock time through iceoryx2, ns.
+    /// wall-clock time through the transport (iceoryx2, or inline the thread's queues), ns.
     pub wall_sent: u64,
     pub wall_hop: u64,
     pub host_hop: [u32; MAX_HOPS],

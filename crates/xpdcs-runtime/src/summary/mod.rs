@@ -47,7 +47,7 @@ pub struct ChannelSummary {
     pub emulated_p50_s: f64,
     pub emulated_p99_s: f64,
     pub emulated_max_s: f64,
-    /// The emulator's own wall-clock transport time through iceoryx2, end to end, s.
+    /// The emulator's own wall-clock transport time (iceoryx2, or inline the thread's queues), end to end, s.
     pub host_p50_s: f64,
     pub host_p99_s: f64,
     pub host_max_s: f64,
@@ -61,7 +61,7 @@ pub struct LinkSummary {
     pub messages: u64,
     /// Fraction of the run's virtual time it was transferring.
     pub utilisation: f64,
-    /// Wall-clock time per hop through iceoryx2, s.
+    /// Wall-clock time per hop through the transport, s.
     pub host_p50_s: f64,
     pub host_p99_s: f64,
     pub host_max_s: f64,

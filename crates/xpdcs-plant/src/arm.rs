@@ -334,16 +334,18 @@ impl RapierArm {
     /// evaluation). The end velocity integrates M^-1 over the step as the trapezoid does,
     /// M^-1 linear from M0^-1 to M1^-1 (the end evaluation's): the change's share is
     /// (r^2 / 2h) M0^-1 dtau + (r - r^2 / 2h) M1^-1 dtau, of which the trapezoid's a1 (under
-    /// the last torques) already holds (h / 2) M1^-1 dtau. With M0 alone the step would be
-    /// first order in the changes (measured: 8 times the split step's velocity error).
+    /// the last torques) already holds (h / 2) M1^-1 dtau.
+    ///
+    /// What folding does not capture: the velocity kinks at a change, so the Coriolis terms
+    /// kink too, and the trapezoid averages them across the kink (an error of about
+    /// dC/dv M^-1 dtau r (h - r) / 2). For a 55 N m jump at 2 rad/s that is 1e-5 rad/s
+    /// against the split step's 1.3e-6; a closed loop changes its torques by little per
+    /// period, and stays within 5e-8 of the oracle's settled error (tests/plant.rs).
     pub fn step_folded(&mut self, taus: &[f64], starts: &[f64], h: f64) {
         let n = self.q.len();
         if self.own_step || starts.len() < 2 || !self.fold(taus, starts, h) {
             // rapier's own steps, no change, or a singular mass matrix: a step per segment.
-            for (s, &start) in starts.iter().enumerate() {
-                let end = starts.get(s + 1).copied().unwrap_or(h);
-                self.step(&taus[s * n..(s + 1) * n], end - start);
-            }
+            each_segment(taus, starts, h, |tau, dt| self.step(tau, dt));
             return;
         }
         for i in 0..n {
@@ -366,15 +368,12 @@ impl RapierArm {
     }
 
     /// The end mass matrix's share of each change in the end velocity, into
-    /// `fold_trapezoid`; a singular M1 takes M0's share instead.
+    /// `fold_trapezoid`; under a singular M1 a change keeps its M0 share only.
     fn fold_end(&mut self, taus: &[f64], starts: &[f64], h: f64) {
         let n = self.q.len();
         let mb = &self.world.multibody_joints[self.links[0].multibody];
         for (s, &start) in starts.iter().enumerate().skip(1) {
-            self.dtau.fill(0.0);
-            for i in 0..n {
-                self.dtau[self.dofs[i]] = taus[s * n + i] - taus[(s - 1) * n + i];
-            }
+            load_change(&mut self.dtau, &self.dofs, taus, s);
             let r = h - start;
             let share = r - r * r / (2.0 * h) - 0.5 * h;
             if !mb.inv_augmented_mass().solve_mut(&mut self.dtau) {
@@ -400,10 +399,7 @@ impl RapierArm {
         self.fold_trapezoid.fill(0.0);
         let mb = &self.world.multibody_joints[self.links[0].multibody];
         for (s, &start) in starts.iter().enumerate().skip(1) {
-            self.dtau.fill(0.0);
-            for i in 0..n {
-                self.dtau[self.dofs[i]] = taus[s * n + i] - taus[(s - 1) * n + i];
-            }
+            load_change(&mut self.dtau, &self.dofs, taus, s);
             if !mb.inv_augmented_mass().solve_mut(&mut self.dtau) {
                 return false;
             }
@@ -642,6 +638,24 @@ fn cholesky_solve(a: &mut DMatrix<f64>, b: &mut [f64]) {
     }
 }
 
+/// Call `step(tau, dt)` for each segment of a step of `h` (see [`RapierArm::step_folded`]).
+fn each_segment(taus: &[f64], starts: &[f64], h: f64, mut step: impl FnMut(&[f64], f64)) {
+    let n = taus.len() / starts.len();
+    for (s, &start) in starts.iter().enumerate() {
+        let end = starts.get(s + 1).copied().unwrap_or(h);
+        step(&taus[s * n..(s + 1) * n], end - start);
+    }
+}
+
+/// The change of segment `s`'s torques from the one before, into `dtau` in rapier's order.
+fn load_change(dtau: &mut rapier3d_f64::na::DVector<f64>, dofs: &[usize], taus: &[f64], s: usize) {
+    let n = dofs.len();
+    dtau.fill(0.0);
+    for i in 0..n {
+        dtau[dofs[i]] = taus[s * n + i] - taus[(s - 1) * n + i];
+    }
+}
+
 /// Either arm behind one interface.
 #[derive(Debug)]
 pub enum Arm {
@@ -695,13 +709,7 @@ impl Arm {
     pub fn step_folded(&mut self, taus: &[f64], starts: &[f64], h: f64) {
         match self {
             Arm::Rapier(a) => a.step_folded(taus, starts, h),
-            Arm::Analytic(a) => {
-                let n = taus.len() / starts.len();
-                for (s, &start) in starts.iter().enumerate() {
-                    let end = starts.get(s + 1).copied().unwrap_or(h);
-                    a.step(&taus[s * n..(s + 1) * n], end - start);
-                }
-            }
+            Arm::Analytic(a) => each_segment(taus, starts, h, |tau, dt| a.step(tau, dt)),
         }
     }
 

@@ -22,7 +22,7 @@ pub(crate) enum CodecError {
     NotCdr,
     /// A string CDR's u32 length cannot count.
     TooLong(usize),
-    /// A CDR string whose bytes end early or are not text.
+    /// A CDR string cut short before its header or its length.
     DamagedCdr(&'static str),
     /// A CDR encapsulation other than plain CDR.
     NotPlainCdr([u8; 2]),

@@ -82,12 +82,12 @@ pub struct Cost {
 }
 
 /// The cost model's terms, ns on this project's 2-core machine running two cells at once:
-/// a cell's setup, each cycle's plant and law, and each engine event. Fitted to the 1728
-/// cells of configs/network-study.toml by least squares on the relative error (median
-/// 10 %, the sum within 0.3 %; EXPERIMENTS.md).
-const CELL_NS: u64 = 9_300_000;
-const CYCLE_NS: u64 = 24_400;
-const EVENT_NS: u64 = 290;
+/// a cell's setup, each cycle's plant and law, and each engine event. Fitted to the 1712
+/// completed cells of configs/network-study.toml by least squares on the relative error
+/// (median 10 %, the sum within 2.5 %; EXPERIMENTS.md).
+const CELL_NS: u64 = 1_300_000;
+const CYCLE_NS: u64 = 11_400;
+const EVENT_NS: u64 = 75;
 
 impl Cost {
     /// What `cell` will cost to run.

@@ -163,10 +163,10 @@ fn every_shipped_topology_is_identical_inline_in_threads_and_in_processes() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// The largest network a topology file may describe runs, identically, in every mode: the
-/// limit is checked up front because iceoryx2's services are sized for it.
-#[test]
-fn the_largest_allowed_network_runs_in_every_mode() {
+/// The largest network a topology file may describe ([`xpdcs_topology::MAX_NODES`]
+/// transputers: a controller, two actuators and a tree of routers, three below each),
+/// written to a file of this test's own.
+fn largest_network(test: &str) -> std::path::PathBuf {
     let n = xpdcs_topology::MAX_NODES;
     let mut text = String::from(
         "name = \"largest\"\njoints = 2\n[[node]]\nname = \"ctrl\"\nrole = \"controller\"\n\
@@ -184,17 +184,53 @@ fn the_largest_allowed_network_runs_in_every_mode() {
         ));
         free.extend((1..4).map(|p| (format!("r{r}"), p)));
     }
-    let path = std::env::temp_dir().join(format!("xpdcs-largest-{}.toml", std::process::id()));
+    let path =
+        std::env::temp_dir().join(format!("xpdcs-largest-{test}-{}.toml", std::process::id()));
     std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// The largest allowed network checks, and runs identically inline and in threads (a
+/// thread per transputer): the limit is checked up front, and iceoryx2's services are
+/// sized from the plan.
+#[test]
+fn the_largest_allowed_network_checks_and_runs_inline_and_in_threads() {
+    let path = largest_network("threads");
+    let file = path.to_str().unwrap();
+    let check = xpdcs(&["check", file, "--law", "anlct", "--json"]);
+    assert!(check.status.success(), "{}", stderr(&check));
+    let checked: serde_json::Value = serde_json::from_slice(&check.stdout).unwrap();
+    assert_eq!(
+        checked["nodes"].as_array().map(Vec::len),
+        Some(xpdcs_topology::MAX_NODES),
+        "check sees every transputer"
+    );
+    let inline = emulated(file, "inline", "0.05");
+    assert_eq!(
+        inline["channels"][0][1], 40,
+        "every cycle's state: {inline}"
+    );
+    assert_eq!(
+        emulated(file, "thread", "0.05"),
+        inline,
+        "thread differs from inline"
+    );
+    std::fs::remove_file(&path).ok();
+}
+
+/// The same network with a process per transputer: 256 processes on this 2-core machine,
+/// so `.ci/run` runs it (`cargo test --release --test process -- --ignored`).
+#[test]
+#[ignore = "a process per transputer of the largest network: .ci/run runs it"]
+fn the_largest_allowed_network_runs_in_processes() {
+    let path = largest_network("processes");
     let file = path.to_str().unwrap();
     let inline = emulated(file, "inline", "0.05");
-    for mode in ["thread", "process"] {
-        assert_eq!(
-            emulated(file, mode, "0.05"),
-            inline,
-            "{mode} differs from inline"
-        );
-    }
+    assert_eq!(
+        emulated(file, "process", "0.05"),
+        inline,
+        "process differs from inline"
+    );
     std::fs::remove_file(&path).ok();
 }
 

@@ -203,6 +203,7 @@ pub fn node(args: &NodeArgs, laws: &Laws) -> Result<(), CliError> {
         root: args.root.clone(),
         wake: true,
         paced: args.paced,
+        actors: plan.lps(),
     };
     xpdcs_runtime::serve_node(&isolation, plan, id, &experiment)
         .map_err(|e| CliError::Run(format!("transputer '{}': {e}", args.node)))

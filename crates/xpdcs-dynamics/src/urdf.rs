@@ -29,7 +29,8 @@ pub const MAX_LENGTH_M: f64 = 100.0;
 /// The largest magnitude of a joint limit (rad or m, N m or N, rad/s or m/s).
 pub const MAX_LIMIT: f64 = 1e6;
 
-/// The most moving joints a robot may have (a network has at most 32 transputers).
+/// The most moving joints a robot may have: as many as a topology may drive
+/// (`xpdcs_topology::MAX_JOINTS`), one actuator transputer each.
 pub const MAX_DOF: usize = 31;
 
 impl Robot {
@@ -661,7 +662,7 @@ impl Builder<'_> {
                     "the chain has {} moving joints, more than the {MAX_DOF} a robot may have",
                     joints.len()
                 ),
-                "a network has at most 32 transputers, one per joint besides the controller".into(),
+                "xpdcs drives at most 31 joints, one actuator transputer each: model a shorter chain".into(),
             ));
         }
         if joints.is_empty() {

@@ -114,6 +114,7 @@ pub fn run_planned(
     let isolation = Isolation {
         wake: options.isolation != IsolationMode::Inline,
         paced: options.pacing == crate::options::Pacing::Realtime,
+        actors: plan.lps(),
         ..Isolation::unique()
     };
     if let Some(runs) = isolation.root.parent() {

@@ -33,6 +33,9 @@ pub struct Isolation {
     /// The engine paces cycles in wall time (realtime pacing): between cycles a transputer
     /// goes to sleep soon after its last grant instead of looking on (`wire::Patience`).
     pub paced: bool,
+    /// The run's actors (the plan's logical processes, [`crate::Plan::lps`]): every one may
+    /// notify the engine's wake-up event, which is sized for them.
+    pub actors: usize,
 }
 
 impl Isolation {
@@ -61,6 +64,7 @@ impl Isolation {
             root,
             wake: true,
             paced: false,
+            actors: 1,
         }
     }
 
@@ -78,6 +82,12 @@ impl Isolation {
         root.push('/');
         let path = Path::new(root.as_bytes()).map_err(|e| RunError::transport("root path", e))?;
         cfg.global.set_root_path(&path);
+        // iceoryx2 looks for dead nodes among all of the prefix's nodes whenever one is
+        // created or dropped: O(n^2) reads for a network of n actors, seconds at 256. The
+        // prefix is this run's alone, and what dead runs leave is removed by `remove` and
+        // `lifeline::remove_leftovers`, so the scans would find nothing.
+        cfg.global.node.cleanup_dead_nodes_on_creation = false;
+        cfg.global.node.cleanup_dead_nodes_on_destruction = false;
         Ok(cfg)
     }
 
@@ -304,6 +314,8 @@ pub(crate) fn take_mail<'a, S: Service + 'a>(
 pub struct Ports<S: Service> {
     node: Option<Node<S>>,
     wake: bool,
+    /// What the wake-up events are sized for ([`Isolation::actors`]).
+    actors: usize,
     listener: Option<Listener<S>>,
     bus: Option<LocalBus>,
 }
@@ -331,9 +343,10 @@ impl<S: Service> Ports<S> {
             Fabric::Iceoryx(isolation) => {
                 Self::iceoryx(isolation, name, SignalHandlingMode::Disabled)
             }
-            Fabric::InProcess(_, bus) => Ok(Ports {
+            Fabric::InProcess(isolation, bus) => Ok(Ports {
                 node: None,
                 wake: false,
+                actors: isolation.actors,
                 listener: None,
                 bus: Some(bus.clone()),
             }),
@@ -349,6 +362,7 @@ impl<S: Service> Ports<S> {
             Fabric::InProcess(isolation, bus) => Ok(Ports {
                 node: Some(node(isolation, name, signals)?),
                 wake: false,
+                actors: isolation.actors,
                 listener: None,
                 bus: Some(bus.clone()),
             }),
@@ -361,13 +375,14 @@ impl<S: Service> Ports<S> {
         signals: SignalHandlingMode,
     ) -> Result<Self, RunError> {
         let node = node(isolation, name, signals)?;
-        let listener = event_service(&node, &wake_name(name))?
+        let listener = event_service(&node, &wake_name(name), isolation.actors)?
             .listener_builder()
             .create()
             .map_err(|e| RunError::transport("listener", e))?;
         Ok(Ports {
             node: Some(node),
             wake: isolation.wake,
+            actors: isolation.actors,
             listener: Some(listener),
             bus: None,
         })
@@ -437,7 +452,7 @@ impl<S: Service> Ports<S> {
         let wakes = self.wake && matches!(qos, Qos::Report | Qos::Grant);
         let notifier = if wakes {
             Some(
-                event_service(node, &wake_name(receiver))?
+                event_service(node, &wake_name(receiver), self.actors)?
                     .notifier_builder()
                     .create()
                     .map_err(|e| RunError::transport("notifier", e))?,
@@ -456,14 +471,15 @@ impl<S: Service> Ports<S> {
     }
 
     /// Sleep until a wake-up arrives, `timeout` passes or a signal interrupts the sleep
-    /// (callers look at [`termination_requested`] after every wait). In-process actors are
-    /// called, never woken: they do not wait.
-    pub fn wait(&self, timeout: Duration) -> Result<(), RunError> {
+    /// (callers look at [`termination_requested`] after every wait); says whether a wake-up
+    /// came. In-process actors are called, never woken: they do not wait.
+    pub fn wait(&self, timeout: Duration) -> Result<bool, RunError> {
         let Some(listener) = &self.listener else {
-            return Ok(());
+            return Ok(false);
         };
-        match listener.timed_wait(|_| {}, timeout) {
-            Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(()),
+        let mut woken = false;
+        match listener.timed_wait(|_| woken = true, timeout) {
+            Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(woken),
             Err(e) => Err(RunError::transport("wait", e)),
         }
     }
@@ -571,15 +587,19 @@ fn pubsub_service<S: Service>(node: &Node<S>, name: &str, qos: Qos) -> Result<Pu
         .map_err(|e| RunError::transport(&format!("service {name}"), e))
 }
 
+/// An actor's wake-up event: one listener, the actor, and a notifier in each of the
+/// `actors` that may wake it (the engine's is notified by every actor's reports), each
+/// with its own iceoryx2 node, and the listener's.
 fn event_service<S: Service>(
     node: &Node<S>,
     name: &str,
+    actors: usize,
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>, RunError> {
     node.service_builder(&service_name(name)?)
         .event()
-        .max_notifiers(64)
+        .max_notifiers(actors.max(1))
         .max_listeners(1)
-        .max_nodes(64)
+        .max_nodes(actors + 1)
         .open_or_create()
         .map_err(|e| RunError::transport(&format!("event {name}"), e))
 }

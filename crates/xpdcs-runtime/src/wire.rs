@@ -15,8 +15,12 @@ use crate::plan::{Lp, Plan, lp_of};
 use crate::transport::{Fabric, Input, Isolation, Outlet, Ports, Qos};
 
 /// How long the actors may take to start and connect, and a transputer may wait for its
-/// next grant (the engine's own silence during a run is bounded by `RunOptions::stall`).
-pub const STARTUP: Duration = Duration::from_secs(10);
+/// next grant (the engine's own silence during a run is bounded by `RunOptions::stall`):
+/// 10 s, and 50 ms more per actor. Every actor builds its own ports, one after another on
+/// two cores: the 256 transputers of the largest network take about 16 s as processes.
+pub fn startup(plan: &Plan) -> Duration {
+    Duration::from_secs(10) + Duration::from_millis(50) * plan.lps() as u32
+}
 
 /// How often a waiting actor looks again without a wake-up.
 pub const IDLE: Duration = Duration::from_millis(20);
@@ -56,13 +60,14 @@ impl Patience {
         }
     }
 
-    /// Look again soon; after a sleep (woken, or its timeout), keep looking for `SPIN`:
-    /// what woke it is usually the first of a round's messages.
+    /// Look again soon; once woken from a sleep, keep looking for `SPIN`: what woke it is
+    /// usually the first of a round's messages. A sleep that times out sleeps again, so
+    /// that idle actors (hundreds of them in a large network, before the first grant or
+    /// between rounds that pass them by) leave the cores to the busy ones.
     fn wait<S: Service>(&mut self, ports: &Ports<S>) -> Result<(), RunError> {
         if self.since.elapsed() < self.spin {
             std::thread::yield_now();
-        } else {
-            ports.wait(IDLE)?;
+        } else if ports.wait(IDLE)? {
             *self = Self::new();
         }
         Ok(())
@@ -117,7 +122,8 @@ impl<'a, S: Service> WireNetwork<'a, S> {
     /// grants reach them.
     pub fn handshake(&mut self, ready_too: impl Fn() -> bool) -> Result<(), RunError> {
         let mut ready = vec![false; self.grants.len()];
-        let by = Instant::now() + STARTUP;
+        let limit = startup(&self.plan);
+        let by = Instant::now() + limit;
         loop {
             for (id, input) in self.reports.iter().enumerate() {
                 let plan = &self.plan;
@@ -137,7 +143,7 @@ impl<'a, S: Service> WireNetwork<'a, S> {
                 return Err(RunError::new(
                     ErrorKind::Stalled,
                     format!(
-                        "transputers not ready after {STARTUP:?}: {}",
+                        "transputers not ready after {limit:?}: {}",
                         self.not_yet(&ready)
                     ),
                 ));
@@ -312,7 +318,11 @@ pub fn serve<S: Service>(
     let report = node
         .ports()
         .outlet(&plan.report_service(id), ENGINE, Qos::Report)?;
-    let connect_by = Instant::now() + STARTUP;
+    let limit = startup(plan);
+    let connect_by = Instant::now() + limit;
+    // Look at once, then less and less often: hundreds of actors polling every millisecond
+    // would keep the cores from the ones still building their ports.
+    let mut look = Duration::from_millis(1);
     while !(node.connected() && report.connected()) {
         if Instant::now() > connect_by {
             return Err(RunError::new(
@@ -320,7 +330,8 @@ pub fn serve<S: Service>(
                 format!("{}: its neighbours never connected", plan.node_name(id)),
             ));
         }
-        std::thread::sleep(Duration::from_millis(1));
+        std::thread::sleep(look);
+        look = (look * 2).min(IDLE);
     }
     report.send(Message::Ready.encode(0))?;
     let mut idle_since = Instant::now();
@@ -379,11 +390,11 @@ pub fn serve<S: Service>(
             idle_since = Instant::now();
             patience = Patience::spinning(after_grant);
             continue;
-        } else if idle_since.elapsed() > STARTUP {
+        } else if idle_since.elapsed() > limit {
             return Err(RunError::new(
                 ErrorKind::Stalled,
                 format!(
-                    "{}: no grant from the engine for {STARTUP:?}",
+                    "{}: no grant from the engine for {limit:?}",
                     plan.node_name(id)
                 ),
             ));

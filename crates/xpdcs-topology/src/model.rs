@@ -25,12 +25,14 @@ pub const RATE_HZ: Bound = Bound::new(1.0, 1e5, "Hz", "the paper's network sampl
 pub const LINK_MBPS: Bound =
     Bound::new(1e-3, 1e3, "Mbit/s", "T800 links ran at 5, 10 or 20 Mbit/s");
 
-/// The most transputers a network may have: every actor notifies the engine's one wake-up
-/// event, and iceoryx2 services are sized for this many.
-pub const MAX_NODES: usize = 32;
+/// The most transputers a network may have. The runtime sizes its iceoryx2 services from
+/// the plan (the engine's wake-up event has a notifier per actor); this is the size tested
+/// in every isolation mode (`tests/process.rs`: a thread and a process per transputer).
+pub const MAX_NODES: usize = 256;
 
-/// The most joints a topology may drive (one actuator each, beside the controller).
-pub const MAX_JOINTS: usize = MAX_NODES - 1;
+/// The most joints a topology may drive (one actuator each, beside the controller), and so
+/// the most moving joints a robot file may have (`xpdcs_dynamics::MAX_DOF`).
+pub const MAX_JOINTS: usize = 31;
 
 /// The longest node name (names become iceoryx2 service names).
 pub const MAX_NAME_LEN: usize = 32;

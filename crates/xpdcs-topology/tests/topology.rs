@@ -444,8 +444,8 @@ const MALFORMED: &[(&str, &str, Option<usize>, &str)] = &[
     (
         "too_many_nodes.toml",
         "node",
-        Some(137),
-        "33 nodes, more than the 32 a network may have",
+        Some(1033),
+        "257 nodes, more than the 256 a network may have",
     ),
     (
         "two_actuators_one_joint.toml",

@@ -17,7 +17,6 @@ use crate::options::{IsolationMode, Launcher, RunOptions};
 use crate::packet::{Done, Final};
 use crate::plan::{Lp, Plan, PlanSpec};
 use crate::plant::{PlantLp, PlantRecord};
-use crate::roles::Role;
 use crate::summary::{Parts, Summary};
 use crate::transport::{Fabric, Isolation, LocalBus};
 use crate::wire::{WireNetwork, serve};
@@ -470,8 +469,8 @@ fn transputer<S: Service>(
     id: NodeId,
     experiment: &Experiment,
 ) -> Result<Transputer<S>, RunError> {
-    let role = Role::new(&plan, id, &experiment.controller, &experiment.reference)?;
-    Transputer::new(fabric, plan, id, role)
+    let program = crate::roles::program(&plan, id, &experiment.controller, &experiment.reference)?;
+    Transputer::new(fabric, plan, id, program)
 }
 
 /// One transputer of a process-isolated run: `xpdcs node` calls this.

@@ -1,14 +1,15 @@
 //! One transputer as a logical process: its CPU, its link engines, its forwarding
-//! processes, and its role's processes, in virtual time.
+//! processes, and its program's processes, in virtual time.
 //!
 //! An actor only acts when the engine grants it time: [`Transputer::advance`] handles every
 //! event before the horizon, in the order (time, class, origin, sequence), and reports its
 //! next event. Events of one instant come as: messages from other actors (by sender, then in
-//! the order sent), link transfers ending, the CPU's job ending, timers. The role logic
-//! (`crate::roles`) sees only [`Core`]'s occam-like primitives: compute, wait for a timer,
+//! the order sent), link transfers ending, the CPU's job ending, timers. A [`Program`] (the
+//! built-in ones are `crate::roles`) sees only [`Core`]'s occam-like primitives: compute, wait for a timer,
 //! output on a channel, input from a channel.
 
 mod links;
+mod program;
 
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, VecDeque};
@@ -21,20 +22,9 @@ use crate::error::RunError;
 use crate::faults::{FaultKind, Target};
 use crate::packet::{Blocked, Done, MONITOR, Message, Stat, wall_ns};
 use crate::plan::{Lp, MAX_HOPS, MAX_VALUES, PLANT, Plan, lp_of};
-use crate::roles::{Role, RoleJob, Timer};
 use crate::transport::{Fabric, Input, Outlet, Ports, Qos};
 
-/// What a role's process is told.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum Callback {
-    Cpu(RoleJob),
-    Timer(Timer),
-    /// An output on the channel completed.
-    Output(usize),
-    /// An input on the channel completed: the message is in the slot until the callback
-    /// returns.
-    Input(usize, usize),
-}
+pub(crate) use program::{Callback, Program, RoleJob, Timer};
 
 /// A CPU job: what happens when it ends.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -109,7 +99,7 @@ impl Ord for Event {
 /// A sample of the plant an actuator's sampler reads: (tick, q, qd).
 type Sense = (u64, f64, f64);
 
-/// Everything of a transputer but its role: what the role's processes act through.
+/// Everything of a transputer but its program: what the program's processes act through.
 pub(crate) struct Core<S: Service> {
     pub plan: std::sync::Arc<Plan>,
     pub id: NodeId,
@@ -122,7 +112,7 @@ pub(crate) struct Core<S: Service> {
     cpu: Cpu<Job>,
     cpu_generation: u64,
     links: links::Links,
-    /// Callbacks for the role, in order, handed over after each event.
+    /// Callbacks for the program, in order, handed over after each event.
     deferred: VecDeque<Callback>,
     senses: VecDeque<Sense>,
     /// The earliest message sent to each LP since the last grant, and to whom anything was.
@@ -143,9 +133,9 @@ pub(crate) struct Core<S: Service> {
     node_faults: Vec<usize>,
 }
 
-/// A transputer: its role and everything else.
+/// A transputer: its program and everything else.
 pub struct Transputer<S: Service> {
-    role: Role,
+    program: Box<dyn Program<S>>,
     core: Core<S>,
     ports: Ports<S>,
 }
@@ -163,7 +153,7 @@ impl<S: Service> Transputer<S> {
         fabric: Fabric,
         plan: std::sync::Arc<Plan>,
         id: NodeId,
-        role: Role,
+        program: Box<dyn Program<S>>,
     ) -> Result<Self, RunError> {
         let lp = lp_of(id);
         let ports = Ports::<S>::new(fabric, &plan.actor_name(lp))?;
@@ -217,7 +207,11 @@ impl<S: Service> Transputer<S> {
             id,
             plan,
         };
-        Ok(Transputer { role, core, ports })
+        Ok(Transputer {
+            program,
+            core,
+            ports,
+        })
     }
 
     pub fn ports(&self) -> &Ports<S> {
@@ -242,7 +236,7 @@ impl<S: Service> Transputer<S> {
         self.core.mailed = 0;
         if !self.core.started {
             self.core.started = true;
-            self.role.start(&mut self.core)?;
+            self.program.start(&mut self.core)?;
             self.dispatch()?;
         }
         if mail != 0 {
@@ -276,10 +270,10 @@ impl<S: Service> Transputer<S> {
         Ok(done)
     }
 
-    /// Hand the role what happened, until nothing more follows at this instant.
+    /// Hand the program what happened, until nothing more follows at this instant.
     fn dispatch(&mut self) -> Result<(), RunError> {
         while let Some(cb) = self.core.deferred.pop_front() {
-            self.role.on(cb, &mut self.core)?;
+            self.program.on(cb, &mut self.core)?;
             if let Callback::Input(_, slot) = cb {
                 self.core.links.free(slot);
             }
@@ -305,7 +299,7 @@ impl<S: Service> Transputer<S> {
             blocked_ns: self.core.links.blocked_ns,
             forwarded: self.core.links.forwarded,
         });
-        out.extend(self.role.stats());
+        out.extend(self.program.stats());
         out
     }
 
@@ -438,7 +432,7 @@ impl<S: Service> Core<S> {
         self.started_job(started)
     }
 
-    /// A role's computation of `ns`.
+    /// A program's computation of `ns`.
     pub fn compute(&mut self, priority: Priority, ns: Ns, job: RoleJob) -> Result<(), RunError> {
         self.cpu(priority, ns, Job::Role(job))
     }
@@ -486,7 +480,7 @@ impl<S: Service> Core<S> {
         }
     }
 
-    /// Fire the role's timer at `at`.
+    /// Fire the program's timer at `at`.
     pub fn timer(&mut self, at: Ns, timer: Timer) {
         self.push_local(at, EventKind::Timer(timer));
     }

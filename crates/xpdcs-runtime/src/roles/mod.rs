@@ -1,7 +1,8 @@
-//! What each transputer runs: its role's occam-like processes, apart from the plumbing.
-//! Each role reacts to [`Callback`]s (a computation, a timer, an output or an input
-//! completed) and acts through [`Core`]'s primitives. ARCHITECTURE.md gives each role's
-//! process structure in occam.
+//! The built-in programs: what each role's transputer runs, apart from the plumbing. Each
+//! is a [`Program`]: it reacts to [`Callback`]s (a computation, a timer, an output or an
+//! input completed) and acts through [`Core`]'s primitives. The node holds its program
+//! without knowing which ([`program`] makes it). ARCHITECTURE.md gives each role's process
+//! structure in occam.
 
 mod actuator;
 mod adaptation;
@@ -13,98 +14,71 @@ use xpdcs_control::{Controller, Reference};
 use xpdcs_topology::{NodeId, Role as Kind};
 
 use crate::error::RunError;
-use crate::node::{Callback, Core};
+use crate::node::{Callback, Core, Program, RoleJob, Timer};
 use crate::packet::Stat;
 use crate::plan::Plan;
 
-pub(crate) use actuator::Actuator;
-pub(crate) use adaptation::Adaptation;
-pub(crate) use controller::Control;
-pub(crate) use host::Host;
+use actuator::Actuator;
+use adaptation::Adaptation;
+use controller::Control;
+use host::Host;
 
-/// A computation of a role's process.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum RoleJob {
-    /// An actuator reads its encoder and filters the velocity.
-    Sample,
-    /// The control law.
-    Compute,
-    /// ANLCT's update on the adaptation node.
-    Adapt,
-    /// An actuator has driven its motor.
-    Drive,
+/// The built-in program of `node`'s role.
+pub(crate) fn program<S: Service>(
+    plan: &Plan,
+    node: NodeId,
+    controller: &Controller,
+    reference: &Reference,
+) -> Result<Box<dyn Program<S>>, RunError> {
+    Ok(match plan.role(node) {
+        Kind::Actuator => Box::new(Actuator::new(plan, node)?),
+        Kind::Controller => Box::new(Control::new(plan, controller, reference)?),
+        Kind::Host => Box::new(Host::new(plan, reference)?),
+        Kind::Adaptation => Box::new(Adaptation::new(plan, controller)?),
+        Kind::Router => Box::new(Router),
+    })
 }
 
-/// A process waiting for its timer.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Timer {
-    /// An actuator's sampler, for the sample of this tick.
-    Sampler(u64),
-    /// The host's reference stream, for this tick.
-    Stream(u64),
-    /// An actuator's command watchdog.
-    Watchdog,
-    /// The controller's wait for the inputs of this cycle is over.
-    InputTimeout(u64),
+/// A router runs only forwarding processes, which are the node's plumbing.
+struct Router;
+
+impl<S: Service> Program<S> for Router {
+    fn start(&mut self, _: &mut Core<S>) -> Result<(), RunError> {
+        Ok(())
+    }
+
+    fn on(&mut self, _: Callback, _: &mut Core<S>) -> Result<(), RunError> {
+        Ok(())
+    }
 }
 
-/// One transputer's processes.
-#[derive(Debug)]
-pub enum Role {
-    Actuator(Actuator),
-    Controller(Box<Control>),
-    Host(Host),
-    Adaptation(Box<Adaptation>),
-    /// A router runs only forwarding processes, which are the node's plumbing.
-    Router,
-}
-
-impl Role {
-    pub fn new(
-        plan: &Plan,
-        node: NodeId,
-        controller: &Controller,
-        reference: &Reference,
-    ) -> Result<Role, RunError> {
-        Ok(match plan.role(node) {
-            Kind::Actuator => Role::Actuator(Actuator::new(plan, node)?),
-            Kind::Controller => {
-                Role::Controller(Box::new(Control::new(plan, controller, reference)?))
+/// Each built-in role's inherent `start`, `on` and (where it has any) `stats`, as its
+/// [`Program`].
+macro_rules! program {
+    ($role:ty) => {
+        program!($role, |_role: &$role| Vec::new());
+    };
+    ($role:ty, $stats:expr) => {
+        impl<S: Service> Program<S> for $role {
+            fn start(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
+                <$role>::start(self, core)
             }
-            Kind::Host => Role::Host(Host::new(plan, reference)?),
-            Kind::Adaptation => Role::Adaptation(Box::new(Adaptation::new(plan, controller)?)),
-            Kind::Router => Role::Router,
-        })
-    }
 
-    pub fn start<S: Service>(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
-        match self {
-            Role::Actuator(a) => a.start(core),
-            Role::Controller(c) => c.start(core),
-            Role::Host(h) => h.start(core),
-            Role::Adaptation(a) => a.start(core),
-            Role::Router => Ok(()),
-        }
-    }
+            fn on(&mut self, cb: Callback, core: &mut Core<S>) -> Result<(), RunError> {
+                <$role>::on(self, cb, core)
+            }
 
-    pub fn on<S: Service>(&mut self, cb: Callback, core: &mut Core<S>) -> Result<(), RunError> {
-        match self {
-            Role::Actuator(a) => a.on(cb, core),
-            Role::Controller(c) => c.on(cb, core),
-            Role::Host(h) => h.on(cb, core),
-            Role::Adaptation(a) => a.on(cb, core),
-            Role::Router => Ok(()),
+            fn stats(&self) -> Vec<Stat> {
+                ($stats)(self)
+            }
         }
-    }
-
-    pub fn stats(&self) -> Vec<Stat> {
-        match self {
-            Role::Actuator(a) => a.stats(),
-            Role::Controller(c) => c.stats(),
-            Role::Host(_) | Role::Adaptation(_) | Role::Router => Vec::new(),
-        }
-    }
+    };
 }
+
+program!(Actuator, Actuator::stats);
+program!(Control, Control::stats);
+program!(Host);
+program!(Adaptation);
 
 /// The channel a role needs, which the plan must have.
 fn channel(plan: &Plan, c: xpdcs_topology::Channel) -> Result<usize, RunError> {

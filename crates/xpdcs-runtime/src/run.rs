@@ -113,8 +113,7 @@ pub fn run_planned(
     let isolation = Isolation {
         wake: options.isolation != IsolationMode::Inline,
         paced: options.pacing == crate::options::Pacing::Realtime,
-        actors: plan.lps(),
-        ..Isolation::unique()
+        ..Isolation::unique(plan.lps())
     };
     if let Some(runs) = isolation.root.parent() {
         crate::lifeline::remove_leftovers(runs);

@@ -51,8 +51,8 @@ impl Isolation {
         std::env::temp_dir().join(name)
     }
 
-    /// A fresh prefix and root for this process and run.
-    pub fn unique() -> Self {
+    /// A fresh prefix and root for this process and a run of `actors` actors.
+    pub fn unique(actors: usize) -> Self {
         use std::sync::atomic::{AtomicU32, Ordering};
         static RUNS: AtomicU32 = AtomicU32::new(0);
         let run = RUNS.fetch_add(1, Ordering::Relaxed);
@@ -64,7 +64,7 @@ impl Isolation {
             root,
             wake: true,
             paced: false,
-            actors: 1,
+            actors,
         }
     }
 

@@ -32,7 +32,7 @@ use xpdcs_topology::{Channel, NodeId, Ns};
 use super::{RoleJob, Timer, channel, next_tick};
 use crate::error::RunError;
 use crate::faults::{FaultKind, Target};
-use crate::node::{Callback, Core};
+use crate::node::{Callback, Core, Program};
 use crate::packet::Stat;
 use crate::plan::{Plan, Process};
 use crate::safety::{JointLimits, SafetyAction, SafetyEvent, WatchdogAction};
@@ -125,63 +125,6 @@ impl Actuator {
             estop_out: estops(plan, |from, _| from == joint),
             estop_in: estops(plan, |_, to| to == joint),
         })
-    }
-
-    pub fn start<S: Service>(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
-        core.timer(0, Timer::Sampler(0));
-        self.arm_watchdog(core, 0);
-        for &c in &self.estop_in {
-            core.input(Process::Monitor, c)?;
-        }
-        core.input(Process::Driver, self.torque)
-    }
-
-    pub fn on<S: Service>(&mut self, cb: Callback, core: &mut Core<S>) -> Result<(), RunError> {
-        match cb {
-            Callback::Timer(Timer::Sampler(k)) => {
-                self.sampling = k;
-                let ns = core.cpu_model.sample_ns();
-                core.compute(Priority::Low, ns, RoleJob::Sample)
-            }
-            Callback::Cpu(RoleJob::Sample) => {
-                let (k, q, qd) = core.sense(self.sampling).ok_or_else(|| {
-                    RunError::actor(format!(
-                        "{}: the plant's sample of cycle {} did not arrive",
-                        core.plan.node_name(core.id),
-                        self.sampling
-                    ))
-                })?;
-                self.sampling = k;
-                let (q, qd) = self.sensor_faults(core, k, q, qd);
-                self.check_limits(core, q, qd)?;
-                core.output(Process::Sampler, self.state, k, &[q, qd])
-            }
-            Callback::Output(c) if c != self.state => Ok(()), // an e-stop went out
-            Callback::Output(_) => {
-                let (next, skipped) = next_tick(&core.plan, core.now(), self.sampling);
-                self.skipped += skipped;
-                // Set even past the run's end: a process waiting on a timer is not blocked.
-                core.timer(core.plan.clock.tick_ns(next), Timer::Sampler(next));
-                Ok(())
-            }
-            Callback::Input(c, slot) if c != self.torque => {
-                let from = core.values(slot)[0];
-                if self.mode != Mode::Stopped {
-                    self.mode = Mode::Stopped;
-                    self.record(core.now(), SafetyEvent::EStop, SafetyAction::SafeStop, from);
-                    self.brake(core)?;
-                }
-                Ok(())
-            }
-            Callback::Input(_, slot) => {
-                let torque = core.values(slot)[0];
-                let tick = core.tick_of(slot);
-                self.command(core, torque, tick)
-            }
-            Callback::Cpu(RoleJob::Drive) => core.input(Process::Driver, self.torque),
-            Callback::Timer(Timer::Watchdog) => self.watchdog(core),
-            other => Err(RunError::actor(format!("an actuator got {other:?}"))),
-        }
     }
 
     /// A command came: the monitor checks it, then the driver applies it.
@@ -333,8 +276,67 @@ impl Actuator {
             self.records_dropped += 1;
         }
     }
+}
 
-    pub fn stats(&self) -> Vec<Stat> {
+impl<S: Service> Program<S> for Actuator {
+    fn start(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
+        core.timer(0, Timer::Sampler(0));
+        self.arm_watchdog(core, 0);
+        for &c in &self.estop_in {
+            core.input(Process::Monitor, c)?;
+        }
+        core.input(Process::Driver, self.torque)
+    }
+
+    fn on(&mut self, cb: Callback, core: &mut Core<S>) -> Result<(), RunError> {
+        match cb {
+            Callback::Timer(Timer::Sampler(k)) => {
+                self.sampling = k;
+                let ns = core.cpu_model.sample_ns();
+                core.compute(Priority::Low, ns, RoleJob::Sample)
+            }
+            Callback::Cpu(RoleJob::Sample) => {
+                let (k, q, qd) = core.sense(self.sampling).ok_or_else(|| {
+                    RunError::actor(format!(
+                        "{}: the plant's sample of cycle {} did not arrive",
+                        core.plan.node_name(core.id),
+                        self.sampling
+                    ))
+                })?;
+                self.sampling = k;
+                let (q, qd) = self.sensor_faults(core, k, q, qd);
+                self.check_limits(core, q, qd)?;
+                core.output(Process::Sampler, self.state, k, &[q, qd])
+            }
+            Callback::Output(c) if c != self.state => Ok(()), // an e-stop went out
+            Callback::Output(_) => {
+                let (next, skipped) = next_tick(&core.plan, core.now(), self.sampling);
+                self.skipped += skipped;
+                // Set even past the run's end: a process waiting on a timer is not blocked.
+                core.timer(core.plan.clock.tick_ns(next), Timer::Sampler(next));
+                Ok(())
+            }
+            Callback::Input(c, slot) if c != self.torque => {
+                let from = core.values(slot)[0];
+                if self.mode != Mode::Stopped {
+                    self.mode = Mode::Stopped;
+                    self.record(core.now(), SafetyEvent::EStop, SafetyAction::SafeStop, from);
+                    self.brake(core)?;
+                }
+                Ok(())
+            }
+            Callback::Input(_, slot) => {
+                let torque = core.values(slot)[0];
+                let tick = core.tick_of(slot);
+                self.command(core, torque, tick)
+            }
+            Callback::Cpu(RoleJob::Drive) => core.input(Process::Driver, self.torque),
+            Callback::Timer(Timer::Watchdog) => self.watchdog(core),
+            other => Err(RunError::actor(format!("an actuator got {other:?}"))),
+        }
+    }
+
+    fn stats(&self) -> Vec<Stat> {
         let code_of = |e: SafetyEvent| SafetyEvent::ALL.iter().position(|x| *x == e);
         let action_of = |a: SafetyAction| SafetyAction::ALL.iter().position(|x| *x == a);
         let mut out = vec![

@@ -16,7 +16,7 @@ use xpdcs_topology::cpu::Priority;
 
 use super::{RoleJob, channel};
 use crate::error::RunError;
-use crate::node::{Callback, Core};
+use crate::node::{Callback, Core, Program};
 use crate::plan::{Plan, Process};
 
 #[derive(Debug)]
@@ -49,12 +49,14 @@ impl Adaptation {
             law: law.clone(),
         })
     }
+}
 
-    pub fn start<S: Service>(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
+impl<S: Service> Program<S> for Adaptation {
+    fn start(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
         core.input(Process::Adapt, self.input)
     }
 
-    pub fn on<S: Service>(&mut self, cb: Callback, core: &mut Core<S>) -> Result<(), RunError> {
+    fn on(&mut self, cb: Callback, core: &mut Core<S>) -> Result<(), RunError> {
         match cb {
             Callback::Input(_, slot) => {
                 let n = self.q.len();

@@ -39,7 +39,7 @@ use xpdcs_topology::{Channel, Exchange};
 
 use super::{RoleJob, Timer, channel};
 use crate::error::RunError;
-use crate::node::{Callback, Core};
+use crate::node::{Callback, Core, Program};
 use crate::packet::Stat;
 use crate::plan::{Plan, Process};
 use crate::safety::MissingState;
@@ -166,10 +166,6 @@ impl Control {
         })
     }
 
-    pub fn start<S: Service>(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
-        self.begin_inputs(core)
-    }
-
     fn begin_inputs<S: Service>(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
         self.stage = Stage::Gathering;
         self.fresh.fill(false);
@@ -215,41 +211,6 @@ impl Control {
             return Ok(());
         }
         core.input(Process::Control, c)
-    }
-
-    pub fn on<S: Service>(&mut self, cb: Callback, core: &mut Core<S>) -> Result<(), RunError> {
-        match cb {
-            Callback::Input(c, slot) => self.took(c, slot, core),
-            Callback::Cpu(RoleJob::Compute) => {
-                if self.law.estimate_count() > 0 {
-                    self.law.write_estimates(&mut self.estimates);
-                    core.log_estimates(self.law_tick, &self.estimates);
-                }
-                if let Stage::Computing { law_done, .. } = &mut self.stage {
-                    *law_done = true;
-                }
-                self.outputs(core)
-            }
-            Callback::Output(c) if Some(c) == self.to_adaptation => {
-                if let Stage::Computing { handing_over, .. } = &mut self.stage {
-                    *handing_over = false;
-                }
-                self.outputs(core)
-            }
-            Callback::Output(_) => {
-                if let Some(next) = self.queued.pop_front() {
-                    return self.send(next, core);
-                }
-                self.running -= 1;
-                if self.running == 0 {
-                    self.cycle += 1;
-                    return self.begin_inputs(core);
-                }
-                Ok(())
-            }
-            Callback::Timer(Timer::InputTimeout(cycle)) => self.timed_out(cycle, core),
-            other => Err(RunError::actor(format!("the controller got {other:?}"))),
-        }
     }
 
     fn took<S: Service>(
@@ -436,8 +397,49 @@ impl Control {
         }
         core.output(Process::Control, c, tick, &self.out[..4 * n])
     }
+}
 
-    pub fn stats(&self) -> Vec<Stat> {
+impl<S: Service> Program<S> for Control {
+    fn start(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
+        self.begin_inputs(core)
+    }
+
+    fn on(&mut self, cb: Callback, core: &mut Core<S>) -> Result<(), RunError> {
+        match cb {
+            Callback::Input(c, slot) => self.took(c, slot, core),
+            Callback::Cpu(RoleJob::Compute) => {
+                if self.law.estimate_count() > 0 {
+                    self.law.write_estimates(&mut self.estimates);
+                    core.log_estimates(self.law_tick, &self.estimates);
+                }
+                if let Stage::Computing { law_done, .. } = &mut self.stage {
+                    *law_done = true;
+                }
+                self.outputs(core)
+            }
+            Callback::Output(c) if Some(c) == self.to_adaptation => {
+                if let Stage::Computing { handing_over, .. } = &mut self.stage {
+                    *handing_over = false;
+                }
+                self.outputs(core)
+            }
+            Callback::Output(_) => {
+                if let Some(next) = self.queued.pop_front() {
+                    return self.send(next, core);
+                }
+                self.running -= 1;
+                if self.running == 0 {
+                    self.cycle += 1;
+                    return self.begin_inputs(core);
+                }
+                Ok(())
+            }
+            Callback::Timer(Timer::InputTimeout(cycle)) => self.timed_out(cycle, core),
+            other => Err(RunError::actor(format!("the controller got {other:?}"))),
+        }
+    }
+
+    fn stats(&self) -> Vec<Stat> {
         let used = self
             .used
             .iter()

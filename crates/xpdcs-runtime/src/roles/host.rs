@@ -17,7 +17,7 @@ use xpdcs_topology::Channel;
 
 use super::{Timer, channel, next_tick};
 use crate::error::RunError;
-use crate::node::{Callback, Core};
+use crate::node::{Callback, Core, Program};
 use crate::plan::{Plan, Process};
 
 #[derive(Debug)]
@@ -42,13 +42,15 @@ impl Host {
             streaming: 0,
         })
     }
+}
 
-    pub fn start<S: Service>(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
+impl<S: Service> Program<S> for Host {
+    fn start(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
         core.timer(0, Timer::Stream(0));
         core.input(Process::Collect, self.log)
     }
 
-    pub fn on<S: Service>(&mut self, cb: Callback, core: &mut Core<S>) -> Result<(), RunError> {
+    fn on(&mut self, cb: Callback, core: &mut Core<S>) -> Result<(), RunError> {
         match cb {
             Callback::Timer(Timer::Stream(k)) => {
                 self.streaming = k;

@@ -15,7 +15,6 @@ use xpdcs_topology::{NodeId, Role as Kind};
 
 use crate::error::RunError;
 use crate::node::{Callback, Core, Program, RoleJob, Timer};
-use crate::packet::Stat;
 use crate::plan::Plan;
 
 use actuator::Actuator;
@@ -51,34 +50,6 @@ impl<S: Service> Program<S> for Router {
         Ok(())
     }
 }
-
-/// Each built-in role's inherent `start`, `on` and (where it has any) `stats`, as its
-/// [`Program`].
-macro_rules! program {
-    ($role:ty) => {
-        program!($role, |_role: &$role| Vec::new());
-    };
-    ($role:ty, $stats:expr) => {
-        impl<S: Service> Program<S> for $role {
-            fn start(&mut self, core: &mut Core<S>) -> Result<(), RunError> {
-                <$role>::start(self, core)
-            }
-
-            fn on(&mut self, cb: Callback, core: &mut Core<S>) -> Result<(), RunError> {
-                <$role>::on(self, cb, core)
-            }
-
-            fn stats(&self) -> Vec<Stat> {
-                ($stats)(self)
-            }
-        }
-    };
-}
-
-program!(Actuator, Actuator::stats);
-program!(Control, Control::stats);
-program!(Host);
-program!(Adaptation);
 
 /// The channel a role needs, which the plan must have.
 fn channel(plan: &Plan, c: xpdcs_topology::Channel) -> Result<usize, RunError> {
